@@ -1,0 +1,1 @@
+"""Data files of lerobot-ariel (task registry, training recipes), installed as ``lerobot_ariel.configs``."""

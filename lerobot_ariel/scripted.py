@@ -1,0 +1,137 @@
+"""The scripted pick-and-place policy of the paper's data collection, for both task directions.
+
+A proportional controller (gain 7) with five phases: move above the target, descend and close the
+gripper, lift, move over the drop point, open. Forward tasks drop into the container; backward
+tasks drop at a random free point of the spawn area. Collection adds N(0, 0.1) noise to every
+action dimension and clips to [-0.9, 0.9]; failed trajectories are kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from .envs.widowx_env import WidowXPickPlaceEnv
+from .sim.robot import DOWN_ORIENTATION
+
+APPROACH, DESCEND, LIFT, MOVE, RELEASE = "approach", "descend", "lift", "move", "release"
+
+
+@dataclass
+class ScriptedSettings:
+    gain: float = 7.0
+    noise: float = 0.1
+    clip: float = 0.9
+    xy_tolerance: float = 0.02  # above the object before descending
+    grasp_tolerance: float = 0.02  # distance to the grasp point before closing
+    drop_tolerance: float = 0.02
+    hover_height: float = 0.07  # above the table while approaching
+    carry_height: float = 0.13  # above the table while carrying
+    lifted_height: float = 0.05  # object centre above the table counts as lifted
+    align_yaw: bool = True  # turn the gripper so it closes across the object's narrow side
+
+
+class ScriptedPickPlacePolicy:
+    """Acts from the simulator's privileged state; call ``reset()`` at the start of each trajectory."""
+
+    def __init__(self, env: WidowXPickPlaceEnv, settings: ScriptedSettings | None = None, seed: int | None = None):
+        self.env = env
+        self.settings = settings or ScriptedSettings()
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        scene = self.env.scene
+        self.phase = APPROACH
+        self.release_steps = 0
+        if self.env.direction == "forward":
+            cpos, _ = scene.sim.pose(scene.container.uid)
+            self.drop_xy = cpos[:2].copy()
+        else:
+            taken = [(scene.sim.pose(b.uid)[0][:2], b.radius) for n, b in scene.objects.items() if n != scene.task.object]
+            self.drop_xy = scene.sample_free_point(self.rng, scene.target.radius, taken)
+
+    def _grasp_yaw(self, obj_orn: np.ndarray) -> float:
+        half = self.env.scene.target.half_extents
+        yaw = p.getEulerFromQuaternion(obj_orn.tolist())[2]
+        # the fingers close along the gripper's opening axis: align it with the object's narrow side
+        axis = yaw if half[0] <= half[1] else yaw + np.pi / 2
+        return float((axis + np.pi / 2) % np.pi - np.pi / 2)
+
+    def clean_action(self) -> np.ndarray:
+        """The noiseless action for the current state (advances the phase machine)."""
+        s, scene = self.settings, self.env.scene
+        table = scene.settings.table_z
+        tcp, tcp_orn = scene.robot.tcp_pose()
+        obj, obj_orn = scene.sim.pose(scene.target.uid)
+        low = scene.settings.robot.workspace_low[2]
+        grasp = np.array([obj[0], obj[1], max(obj[2], low)])
+        gripper = 1.0
+        yaw = 0.0
+        if self.phase == APPROACH:
+            goal = np.array([obj[0], obj[1], table + s.hover_height])
+            yaw = self._grasp_yaw(obj_orn) if s.align_yaw else 0.0
+            if np.linalg.norm(tcp[:2] - obj[:2]) < s.xy_tolerance:
+                self.phase = DESCEND
+        if self.phase == DESCEND:
+            goal = grasp
+            yaw = self._grasp_yaw(obj_orn) if s.align_yaw else 0.0
+            if np.linalg.norm(tcp[:2] - obj[:2]) > 2 * s.xy_tolerance:
+                self.phase = APPROACH
+            elif np.linalg.norm(tcp - grasp) < s.grasp_tolerance:
+                # close while still moving to the grasp point; lifting starts with the next action
+                self.phase = LIFT
+                gripper = -1.0
+        elif self.phase == LIFT:
+            gripper = -1.0
+            goal = np.array([tcp[0], tcp[1], table + s.carry_height])
+            yaw = None
+            if obj[2] > table + s.lifted_height:
+                self.phase = MOVE
+            elif tcp[2] > table + s.carry_height - 0.02:
+                self.phase = APPROACH  # the grasp missed: try again
+                gripper = 1.0
+        if self.phase == MOVE:
+            gripper = -1.0
+            goal = np.array([self.drop_xy[0], self.drop_xy[1], table + s.carry_height])
+            yaw = None
+            if obj[2] < table + s.lifted_height - 0.02:
+                self.phase = APPROACH  # dropped on the way
+                gripper = 1.0
+            elif np.linalg.norm(tcp[:2] - self.drop_xy) < s.drop_tolerance:
+                self.phase = RELEASE
+        if self.phase == RELEASE:
+            gripper = 1.0
+            goal = np.array([tcp[0], tcp[1], table + s.carry_height])
+            yaw = None
+        action = np.zeros(7)
+        action[:3] = np.clip(s.gain * (goal - tcp), -1.0, 1.0)
+        action[3:6] = self._orientation_action(tcp_orn, yaw)
+        action[6] = gripper
+        return action
+
+    def _orientation_action(self, tcp_orn: np.ndarray, yaw: float | None) -> np.ndarray:
+        """Rotate toward the gripper-down orientation at ``yaw`` (None: keep the current yaw)."""
+        rs = self.env.scene.settings.robot
+        if yaw is None:
+            current = p.getEulerFromQuaternion(
+                p.multiplyTransforms((0, 0, 0), tcp_orn.tolist(), (0, 0, 0), p.invertTransform((0, 0, 0), DOWN_ORIENTATION)[1])[1]
+            )[2]
+            yaw = current
+        _, desired = p.multiplyTransforms((0, 0, 0), p.getQuaternionFromEuler((0, 0, yaw)), (0, 0, 0), DOWN_ORIENTATION)
+        _, inv = p.invertTransform((0, 0, 0), tcp_orn.tolist())
+        _, err = p.multiplyTransforms((0, 0, 0), desired, (0, 0, 0), inv)
+        axis, angle = p.getAxisAngleFromQuaternion(err)
+        if angle > np.pi:
+            angle -= 2 * np.pi
+        return np.clip(np.asarray(axis) * angle / rs.rot_action_scale, -1.0, 1.0)
+
+    def __call__(self, observation=None) -> np.ndarray:
+        a = self.clean_action()
+        s = self.settings
+        if s.noise > 0:
+            a = a + self.rng.normal(0.0, s.noise, size=7)
+            a = np.clip(a, -s.clip, s.clip)
+        return a.astype(np.float32)

@@ -1,0 +1,194 @@
+"""The simulated WidowX 250 6-DOF: end-effector delta control through PyBullet inverse kinematics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+import pybullet as p
+
+from .bullet import Bullet
+
+ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
+FINGER_JOINTS = ("left_finger", "right_finger")
+TCP_LINK = "ee_gripper_link"
+# Gripper pointing straight down, fingers opening along the world x axis, arm facing +y.
+DOWN_ORIENTATION = tuple(p.getQuaternionFromEuler((0.0, np.pi / 2, np.pi / 2)))
+
+STATE_NAMES = (
+    [f"{j}.pos" for j in ARM_JOINTS]
+    + ["ee.x", "ee.y", "ee.z", "ee.qx", "ee.qy", "ee.qz", "ee.qw"]
+    + [f"{j}.pos" for j in FINGER_JOINTS]
+    + ["gripper_open"]
+)
+
+
+def urdf_path() -> str:
+    return str(resources.files("lerobot_ariel") / "assets" / "wx250s.urdf")
+
+
+@dataclass(frozen=True)
+class RobotSettings:
+    base_position: tuple[float, float, float] = (0.6, 0.0, -0.37)
+    neutral_tcp: tuple[float, float, float] = (0.6, 0.22, -0.22)
+    # Per-step limits of the end-effector delta for an action of magnitude 1.
+    xyz_action_scale: float = 0.07
+    rot_action_scale: float = 0.2
+    # Box the tool centre point is clipped to (world frame).
+    workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.365)
+    workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
+    finger_open: float = 0.037
+    finger_closed: float = 0.015
+    finger_force: float = 12.0
+    arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
+    arm_position_gain: float = 0.3
+    ik_iterations: int = 100
+    ik_damping: float = 1e-3
+    # Extra substeps run when the gripper opens or closes, so a grasp completes within one action.
+    gripper_toggle_substeps: int = 25
+    gripper_threshold: float = 0.5
+
+
+@dataclass
+class WidowX250:
+    sim: Bullet
+    settings: RobotSettings = field(default_factory=RobotSettings)
+
+    def __post_init__(self):
+        c = self.sim.client
+        self.body = c.loadURDF(
+            urdf_path(),
+            basePosition=self.settings.base_position,
+            useFixedBase=True,
+            flags=p.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
+        )
+        names = {c.getJointInfo(self.body, j)[1].decode(): j for j in range(c.getNumJoints(self.body))}
+        links = {c.getJointInfo(self.body, j)[12].decode(): j for j in range(c.getNumJoints(self.body))}
+        self.arm = [names[n] for n in ARM_JOINTS]
+        self.fingers = [names[n] for n in FINGER_JOINTS]
+        self.tcp = links[TCP_LINK]
+        movable = [j for j in range(c.getNumJoints(self.body)) if c.getJointInfo(self.body, j)[2] != p.JOINT_FIXED]
+        self._ik_slots = [movable.index(j) for j in self.arm]
+        self._num_movable = len(movable)
+        self.lower = np.asarray([c.getJointInfo(self.body, j)[8] for j in self.arm])
+        self.upper = np.asarray([c.getJointInfo(self.body, j)[9] for j in self.arm])
+        for link in [-1, *range(c.getNumJoints(self.body))]:
+            c.changeDynamics(self.body, link, lateralFriction=1.0)
+        for j in self.fingers:
+            c.changeDynamics(self.body, j, lateralFriction=2.0, spinningFriction=0.01, frictionAnchor=True)
+        # The two fingers are geared like the real gripper, so a grasp centres the object instead of
+        # letting it slide between two independently driven fingers.
+        gear = c.createConstraint(
+            self.body, self.fingers[0], self.body, self.fingers[1], p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0]
+        )
+        c.changeConstraint(gear, gearRatio=1, maxForce=100, erp=0.2)
+        c.changeDynamics(self.body, -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
+        self.neutral_joints = self._solve_neutral()
+        self.gripper_open = True
+        self.reset_arm()
+
+    # --- kinematics -------------------------------------------------------------------------
+    def _solve_neutral(self) -> np.ndarray:
+        c = self.sim.client
+        x, y, z = self.settings.neutral_tcp
+        bx, by, _ = self.settings.base_position
+        guess = np.array([np.arctan2(y - by, x - bx), 0.0, 0.0, 0.0, 0.5, 0.0])
+        for j, q in zip(self.arm, guess, strict=True):
+            c.resetJointState(self.body, j, q)
+        q = guess
+        for _ in range(5):  # IK from the previous solution converges to the exact pose
+            q = self.inverse_kinematics(self.settings.neutral_tcp, DOWN_ORIENTATION)
+            for j, qi in zip(self.arm, q, strict=True):
+                c.resetJointState(self.body, j, qi)
+        return q
+
+    def inverse_kinematics(self, pos, orn) -> np.ndarray:
+        sol = self.sim.client.calculateInverseKinematics(
+            self.body,
+            self.tcp,
+            targetPosition=list(pos),
+            targetOrientation=list(orn),
+            # Damped least squares without the null-space terms: it converges to the exact pose
+            # (the null-space variant stops millimetres short) and is several times faster.
+            jointDamping=[self.settings.ik_damping] * self._num_movable,
+            maxNumIterations=self.settings.ik_iterations,
+            residualThreshold=1e-5,
+        )
+        return np.clip([sol[s] for s in self._ik_slots], self.lower, self.upper)
+
+    def set_joints(self, q) -> None:
+        """Teleport the arm to joint positions ``q`` (6,) and hold them."""
+        c = self.sim.client
+        for j, qi in zip(self.arm, q, strict=True):
+            c.resetJointState(self.body, j, float(qi))
+        self._command_arm(q)
+
+    # --- state ------------------------------------------------------------------------------
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        state = self.sim.client.getLinkState(self.body, self.tcp, computeForwardKinematics=True)
+        return np.asarray(state[4]), np.asarray(state[5])
+
+    def joint_positions(self) -> np.ndarray:
+        return np.asarray([s[0] for s in self.sim.client.getJointStates(self.body, self.arm)])
+
+    def finger_positions(self) -> np.ndarray:
+        return np.asarray([s[0] for s in self.sim.client.getJointStates(self.body, self.fingers)])
+
+    def state(self) -> np.ndarray:
+        pos, orn = self.tcp_pose()
+        return np.concatenate(
+            [self.joint_positions(), pos, orn, self.finger_positions(), [1.0 if self.gripper_open else 0.0]]
+        ).astype(np.float32)
+
+    # --- control ----------------------------------------------------------------------------
+    def _command_arm(self, q) -> None:
+        self.sim.client.setJointMotorControlArray(
+            self.body,
+            self.arm,
+            p.POSITION_CONTROL,
+            targetPositions=list(map(float, q)),
+            forces=list(self.settings.arm_forces),
+            positionGains=[self.settings.arm_position_gain] * len(self.arm),
+        )
+
+    def _command_gripper(self) -> None:
+        s = self.settings
+        target = s.finger_open if self.gripper_open else s.finger_closed
+        self.sim.client.setJointMotorControlArray(
+            self.body,
+            self.fingers,
+            p.POSITION_CONTROL,
+            targetPositions=[target, -target],
+            forces=[s.finger_force, s.finger_force],
+        )
+
+    def reset_arm(self) -> None:
+        """Arm to neutral, gripper open; nothing else in the scene moves."""
+        c = self.sim.client
+        self.gripper_open = True
+        self.set_joints(self.neutral_joints)
+        for j, q in zip(self.fingers, (self.settings.finger_open, -self.settings.finger_open), strict=True):
+            c.resetJointState(self.body, j, q)
+        self._command_gripper()
+
+    def apply_action(self, action: np.ndarray) -> int:
+        """Set motor targets for a 7-D action in [-1, 1]; returns how many substeps to simulate."""
+        s = self.settings
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        pos, orn = self.tcp_pose()
+        target = np.clip(pos + a[:3] * s.xyz_action_scale, s.workspace_low, s.workspace_high)
+        delta = p.getQuaternionFromEuler((a[3:6] * s.rot_action_scale).tolist())
+        _, target_orn = p.multiplyTransforms((0, 0, 0), delta, (0, 0, 0), orn.tolist())
+        self._command_arm(self.inverse_kinematics(target, target_orn))
+        substeps = self.sim.physics.substeps_per_action
+        want_open = self.gripper_open
+        if a[6] > s.gripper_threshold:
+            want_open = True
+        elif a[6] < -s.gripper_threshold:
+            want_open = False
+        if want_open != self.gripper_open:
+            self.gripper_open = want_open
+            self._command_gripper()
+            substeps += s.gripper_toggle_substeps
+        return substeps
