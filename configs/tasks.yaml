@@ -8,17 +8,17 @@
 version: 1
 
 objects:
-  duck:        {phrase: duck,        mesh: duck_vhacd.obj,                 scale: 0.022,  mass: 0.05, rgba: [0.95, 0.80, 0.10, 1], split: train}
-  teddy:       {phrase: teddy bear,  mesh: teddy2_VHACD_CHs.obj,           scale: 0.042,  mass: 0.05, rgba: [0.60, 0.38, 0.20, 1], split: train}
+  duck:        {phrase: duck,        mesh: duck_vhacd.obj,                 scale: 0.018,  mass: 0.05, rgba: [0.95, 0.80, 0.10, 1], split: train}
+  teddy:       {phrase: teddy bear,  mesh: teddy2_VHACD_CHs.obj,           scale: 0.036,  mass: 0.05, rgba: [0.60, 0.38, 0.20, 1], split: train}
   lego:        {phrase: lego brick,  box: [0.036, 0.028, 0.028],                          mass: 0.05, rgba: [0.85, 0.10, 0.10, 1], split: train}
   cube:        {phrase: cube,        box: [0.032, 0.032, 0.032],                          mass: 0.05, rgba: [0.15, 0.35, 0.90, 1], split: train}
   block:       {phrase: jenga block, box: [0.065, 0.026, 0.024],                          mass: 0.04, rgba: [0.90, 0.75, 0.55, 1], split: train}
-  pink_rock:   {phrase: pink rock,   mesh: random_urdfs/012/012.obj,       scale: 0.0055, mass: 0.05, rgba: [0.95, 0.45, 0.70, 1], split: train}
-  green_gem:   {phrase: green gem,   mesh: random_urdfs/029/029.obj,       scale: 0.0055, mass: 0.05, rgba: [0.20, 0.75, 0.30, 1], split: train}
-  orange_nut:  {phrase: orange nut,  mesh: random_urdfs/040/040.obj,       scale: 0.0055, mass: 0.05, rgba: [1.00, 0.55, 0.10, 1], split: train}
-  mug:         {phrase: mug,         mesh: objects/mug.obj,                scale: 0.36,   mass: 0.06, rgba: [0.95, 0.95, 0.95, 1], split: test}
-  cyan_stone:  {phrase: cyan stone,  mesh: random_urdfs/044/044.obj,       scale: 0.0055, mass: 0.05, rgba: [0.10, 0.85, 0.85, 1], split: test}
-  purple_shell: {phrase: purple shell, mesh: random_urdfs/056/056.obj,     scale: 0.0055, mass: 0.05, rgba: [0.55, 0.25, 0.80, 1], split: test}
+  pink_rock:   {phrase: pink rock,   mesh: random_urdfs/012/012.obj,       scale: 0.0048, mass: 0.05, rgba: [0.95, 0.45, 0.70, 1], split: train}
+  green_gem:   {phrase: green gem,   mesh: random_urdfs/029/029.obj,       scale: 0.0048, mass: 0.05, rgba: [0.20, 0.75, 0.30, 1], split: train}
+  orange_nut:  {phrase: orange nut,  mesh: random_urdfs/040/040.obj,       scale: 0.0048, mass: 0.05, rgba: [1.00, 0.55, 0.10, 1], split: train}
+  mug:         {phrase: mug,         mesh: objects/mug.obj,                scale: 0.30,   mass: 0.06, rgba: [0.95, 0.95, 0.95, 1], split: test}
+  cyan_stone:  {phrase: cyan stone,  mesh: random_urdfs/044/044.obj,       scale: 0.0048, mass: 0.05, rgba: [0.10, 0.85, 0.85, 1], split: test}
+  purple_shell: {phrase: purple shell, mesh: random_urdfs/056/056.obj,     scale: 0.0048, mass: 0.05, rgba: [0.55, 0.25, 0.80, 1], split: test}
 
 # shape: round (floor disc + ring wall) or rect (floor + four walls); a plate is a round container
 # without walls. success_height: the target's centre must be below table + success_height to count

@@ -25,12 +25,14 @@ class ScriptedSettings:
     noise: float = 0.1
     clip: float = 0.9
     xy_tolerance: float = 0.02  # above the object before descending
-    grasp_tolerance: float = 0.02  # distance to the grasp point before closing
+    grasp_tolerance: float = 0.02  # horizontal distance to the grasp point before closing
+    grasp_height_tolerance: float = 0.008  # vertical distance: close only once the fingers surround the object
     drop_tolerance: float = 0.02
     hover_height: float = 0.07  # above the table while approaching
     carry_height: float = 0.13  # above the table while carrying
     lifted_height: float = 0.05  # object centre above the table counts as lifted
     align_yaw: bool = True  # turn the gripper so it closes across the object's narrow side
+    yaw_tolerance: float = 0.15  # radians of yaw error allowed before descending
 
 
 class ScriptedPickPlacePolicy:
@@ -53,12 +55,18 @@ class ScriptedPickPlacePolicy:
             taken = [(scene.sim.pose(b.uid)[0][:2], b.radius) for n, b in scene.objects.items() if n != scene.task.object]
             self.drop_xy = scene.sample_free_point(self.rng, scene.target.radius, taken)
 
-    def _grasp_yaw(self, obj_orn: np.ndarray) -> float:
+    def _grasp_yaw(self, obj_orn: np.ndarray, gripper_yaw: float) -> float:
+        """Gripper yaw that closes the fingers across the object's narrow side, nearest the current one."""
         half = self.env.scene.target.half_extents
         yaw = p.getEulerFromQuaternion(obj_orn.tolist())[2]
-        # the fingers close along the gripper's opening axis: align it with the object's narrow side
-        axis = yaw if half[0] <= half[1] else yaw + np.pi / 2
-        return float((axis + np.pi / 2) % np.pi - np.pi / 2)
+        narrow = yaw if half[0] <= half[1] else yaw + np.pi / 2
+        candidates = [narrow]
+        if max(half[0], half[1]) < 1.25 * min(half[0], half[1]):  # nearly square: either side will do
+            candidates.append(narrow + np.pi / 2)
+        # the gripper is symmetric: yaw and yaw + pi are the same grasp
+        wrapped = [float((c - gripper_yaw + np.pi / 2) % np.pi - np.pi / 2 + gripper_yaw) for c in candidates]
+        best = min(wrapped, key=lambda c: abs(c - gripper_yaw))
+        return float((best + np.pi / 2) % np.pi - np.pi / 2) if abs(best) > np.pi / 2 else best
 
     def clean_action(self) -> np.ndarray:
         """The noiseless action for the current state (advances the phase machine)."""
@@ -69,18 +77,18 @@ class ScriptedPickPlacePolicy:
         low = scene.settings.robot.workspace_low[2]
         grasp = np.array([obj[0], obj[1], max(obj[2], low)])
         gripper = 1.0
-        yaw = 0.0
+        gripper_yaw = self._gripper_yaw(tcp_orn)
+        yaw = self._grasp_yaw(obj_orn, gripper_yaw) if s.align_yaw else 0.0
         if self.phase == APPROACH:
             goal = np.array([obj[0], obj[1], table + s.hover_height])
-            yaw = self._grasp_yaw(obj_orn) if s.align_yaw else 0.0
-            if np.linalg.norm(tcp[:2] - obj[:2]) < s.xy_tolerance:
+            aligned = abs(yaw - gripper_yaw) < s.yaw_tolerance
+            if np.linalg.norm(tcp[:2] - obj[:2]) < s.xy_tolerance and aligned:
                 self.phase = DESCEND
         if self.phase == DESCEND:
             goal = grasp
-            yaw = self._grasp_yaw(obj_orn) if s.align_yaw else 0.0
             if np.linalg.norm(tcp[:2] - obj[:2]) > 2 * s.xy_tolerance:
                 self.phase = APPROACH
-            elif np.linalg.norm(tcp - grasp) < s.grasp_tolerance:
+            elif np.linalg.norm(tcp[:2] - grasp[:2]) < s.grasp_tolerance and abs(tcp[2] - grasp[2]) < s.grasp_height_tolerance:
                 # close while still moving to the grasp point; lifting starts with the next action
                 self.phase = LIFT
                 gripper = -1.0
@@ -112,14 +120,18 @@ class ScriptedPickPlacePolicy:
         action[6] = gripper
         return action
 
+    @staticmethod
+    def _gripper_yaw(tcp_orn: np.ndarray) -> float:
+        """Rotation about the world z axis of the gripper relative to the gripper-down orientation."""
+        _, inv_down = p.invertTransform((0, 0, 0), DOWN_ORIENTATION)
+        _, rel = p.multiplyTransforms((0, 0, 0), tcp_orn.tolist(), (0, 0, 0), inv_down)
+        return float(p.getEulerFromQuaternion(rel)[2])
+
     def _orientation_action(self, tcp_orn: np.ndarray, yaw: float | None) -> np.ndarray:
         """Rotate toward the gripper-down orientation at ``yaw`` (None: keep the current yaw)."""
         rs = self.env.scene.settings.robot
         if yaw is None:
-            current = p.getEulerFromQuaternion(
-                p.multiplyTransforms((0, 0, 0), tcp_orn.tolist(), (0, 0, 0), p.invertTransform((0, 0, 0), DOWN_ORIENTATION)[1])[1]
-            )[2]
-            yaw = current
+            yaw = self._gripper_yaw(tcp_orn)
         _, desired = p.multiplyTransforms((0, 0, 0), p.getQuaternionFromEuler((0, 0, yaw)), (0, 0, 0), DOWN_ORIENTATION)
         _, inv = p.invertTransform((0, 0, 0), tcp_orn.tolist())
         _, err = p.multiplyTransforms((0, 0, 0), desired, (0, 0, 0), inv)

@@ -234,13 +234,13 @@
       <inertia ixx="7.787e-07" ixy="0" ixz="0" iyy="3.345e-06" iyz="0" izz="2.833e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0.025 -0.007 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.01 0.022"/></geometry>
+      <origin xyz="0.0175 -0.007 0" rpy="0 0 0"/>
+      <geometry><box size="0.035 0.01 0.022"/></geometry>
       <material name="pad"/>
     </visual>
     <collision>
-      <origin xyz="0.025 -0.007 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.01 0.022"/></geometry>
+      <origin xyz="0.0175 -0.007 0" rpy="0 0 0"/>
+      <geometry><box size="0.035 0.01 0.022"/></geometry>
     </collision>
   </link>
   <joint name="right_finger" type="prismatic">
@@ -257,13 +257,13 @@
       <inertia ixx="7.787e-07" ixy="0" ixz="0" iyy="3.345e-06" iyz="0" izz="2.833e-06"/>
     </inertial>
     <visual>
-      <origin xyz="0.025 0.007 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.01 0.022"/></geometry>
+      <origin xyz="0.0175 0.007 0" rpy="0 0 0"/>
+      <geometry><box size="0.035 0.01 0.022"/></geometry>
       <material name="pad"/>
     </visual>
     <collision>
-      <origin xyz="0.025 0.007 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.01 0.022"/></geometry>
+      <origin xyz="0.0175 0.007 0" rpy="0 0 0"/>
+      <geometry><box size="0.035 0.01 0.022"/></geometry>
     </collision>
   </link>
   <joint name="ee_gripper" type="fixed">

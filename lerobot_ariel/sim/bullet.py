@@ -13,6 +13,8 @@ import pybullet as p
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from . import quiet_native_output
+
 
 @dataclass(frozen=True)
 class PhysicsSettings:
@@ -24,12 +26,22 @@ class PhysicsSettings:
     substeps_per_action: int = 10
 
 
+class _Client(BulletClient):
+    def __del__(self):
+        # pybullet_utils' destructor fails noisily at interpreter exit; the connection dies anyway.
+        try:
+            super().__del__()
+        except Exception:
+            pass
+
+
 class Bullet:
-    """A PyBullet client with the few operations the scene needs, plus cheap state snapshots."""
+    """A PyBullet client with the few operations the scene needs."""
 
     def __init__(self, physics: PhysicsSettings = PhysicsSettings()):
         self.physics = physics
-        self.client = BulletClient(connection_mode=p.DIRECT)
+        with quiet_native_output():
+            self.client = _Client(connection_mode=p.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setTimeStep(physics.timestep)
         self.client.setPhysicsEngineParameter(numSolverIterations=physics.solver_iterations, deterministicOverlappingPairs=1)
@@ -43,15 +55,6 @@ class Bullet:
         step = self.client.stepSimulation
         for _ in range(n):
             step()
-
-    def save(self) -> int:
-        return self.client.saveState()
-
-    def restore(self, state_id: int) -> None:
-        self.client.restoreState(stateId=state_id)
-
-    def remove_state(self, state_id: int) -> None:
-        self.client.removeState(state_id)
 
     def pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         pos, orn = self.client.getBasePositionAndOrientation(body)

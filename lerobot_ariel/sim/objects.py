@@ -23,6 +23,9 @@ class Body:
     name: str
     uid: int
     half_extents: np.ndarray  # of the axis-aligned box around the body in its own frame
+    collision_shape: int = -1
+    visual_shape: int = -1
+    mass: float = 0.0
 
     @property
     def radius(self) -> float:
@@ -30,8 +33,8 @@ class Body:
 
 
 @lru_cache(maxsize=None)
-def _mesh_bounds(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Vertex bounds of an OBJ file, read once per file."""
+def _mesh_vertices(path: str) -> np.ndarray:
+    """Vertices of an OBJ file, read once per file."""
     verts = []
     with open(path) as f:
         for line in f:
@@ -39,8 +42,7 @@ def _mesh_bounds(path: str) -> tuple[np.ndarray, np.ndarray]:
                 verts.append([float(x) for x in line.split()[1:4]])
     if not verts:
         raise ValueError(f"mesh {path} has no vertices")
-    v = np.asarray(verts)
-    return v.min(axis=0), v.max(axis=0)
+    return np.asarray(verts)
 
 
 def load_object(sim: Bullet, spec: ObjectSpec) -> Body:
@@ -52,23 +54,43 @@ def load_object(sim: Bullet, spec: ObjectSpec) -> Body:
         vis = c.createVisualShape(p.GEOM_BOX, halfExtents=half.tolist(), rgbaColor=list(spec.rgba))
     else:
         path = Bullet.data_path(spec.mesh)
-        lo, hi = _mesh_bounds(path)
+        verts = _mesh_vertices(path) * spec.scale
+        lo, hi = verts.min(axis=0), verts.max(axis=0)
+        centre = (lo + hi) / 2.0
+        half = (hi - lo) / 2.0
+        offset = (-centre).tolist()
         scale = [spec.scale] * 3
-        centre = ((lo + hi) / 2.0 * spec.scale).tolist()
-        half = (hi - lo) / 2.0 * spec.scale
-        offset = [-x for x in centre]
-        col = c.createCollisionShape(p.GEOM_MESH, fileName=path, meshScale=scale, collisionFramePosition=offset)
+        # One convex hull of all vertices: cheaper to simulate than a multi-part (VHACD) compound.
+        col = c.createCollisionShape(p.GEOM_MESH, vertices=(verts - centre).tolist())
         vis = c.createVisualShape(
             p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=list(spec.rgba), visualFramePosition=offset
         )
-    uid = c.createMultiBody(
-        baseMass=spec.mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, useMaximalCoordinates=True
+    body = Body(spec.name, -1, np.asarray(half), col, vis, spec.mass)
+    respawn(sim, body, (0.0, 0.0, 0.0))
+    return body
+
+
+def respawn(sim: Bullet, body: Body, pos, orn=(0.0, 0.0, 0.0, 1.0)) -> None:
+    """(Re)create a dynamic object from its cached shapes at ``pos``.
+
+    A fresh rigid body carries no history (contact caches, split-impulse velocities), which keeps
+    layouts bit-identical for the same seed; creating one from cached shapes takes microseconds.
+    """
+    c = sim.client
+    if body.uid >= 0:
+        c.removeBody(body.uid)
+    body.uid = c.createMultiBody(
+        baseMass=body.mass,
+        baseCollisionShapeIndex=body.collision_shape,
+        baseVisualShapeIndex=body.visual_shape,
+        basePosition=list(pos),
+        baseOrientation=list(orn),
+        useMaximalCoordinates=True,
     )
-    c.changeDynamics(uid, -1, lateralFriction=1.0, spinningFriction=0.002, rollingFriction=0.0005)
+    c.changeDynamics(body.uid, -1, lateralFriction=1.0, spinningFriction=0.002, rollingFriction=0.0005)
     # Resting objects fall asleep and drop out of the solver until something touches them: most of
     # the simulation cost of a scene is objects lying on the table.
-    c.changeDynamics(uid, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING)
-    return Body(spec.name, uid, np.asarray(half))
+    c.changeDynamics(body.uid, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING)
 
 
 def _container_shapes(spec: ContainerSpec) -> list[tuple[np.ndarray, np.ndarray, tuple]]:

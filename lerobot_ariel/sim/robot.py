@@ -36,11 +36,11 @@ class RobotSettings:
     xyz_action_scale: float = 0.07
     rot_action_scale: float = 0.2
     # Box the tool centre point is clipped to (world frame).
-    workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.365)
+    workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.362)
     workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
     finger_open: float = 0.037
     finger_closed: float = 0.015
-    finger_force: float = 12.0
+    finger_force: float = 30.0
     arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
     arm_position_gain: float = 0.3
     ik_iterations: int = 100
@@ -68,6 +68,7 @@ class WidowX250:
         self.arm = [names[n] for n in ARM_JOINTS]
         self.fingers = [names[n] for n in FINGER_JOINTS]
         self.tcp = links[TCP_LINK]
+        self._prop = names["gripper"]
         movable = [j for j in range(c.getNumJoints(self.body)) if c.getJointInfo(self.body, j)[2] != p.JOINT_FIXED]
         self._ik_slots = [movable.index(j) for j in self.arm]
         self._num_movable = len(movable)
@@ -82,7 +83,7 @@ class WidowX250:
         gear = c.createConstraint(
             self.body, self.fingers[0], self.body, self.fingers[1], p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0]
         )
-        c.changeConstraint(gear, gearRatio=1, maxForce=100, erp=0.2)
+        c.changeConstraint(gear, gearRatio=1, maxForce=10, erp=0.2)
         c.changeDynamics(self.body, -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
         self.neutral_joints = self._solve_neutral()
         self.gripper_open = True
@@ -170,6 +171,7 @@ class WidowX250:
         self.set_joints(self.neutral_joints)
         for j, q in zip(self.fingers, (self.settings.finger_open, -self.settings.finger_open), strict=True):
             c.resetJointState(self.body, j, q)
+        c.resetJointState(self.body, self._prop, 0.0)
         self._command_gripper()
 
     def apply_action(self, action: np.ndarray) -> int:

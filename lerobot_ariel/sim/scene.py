@@ -1,7 +1,10 @@
 """The pick-and-place scene: table, WidowX, one container, a target object and distractors.
 
-The scene is built once per env (meshes loaded once); an external reset restores a saved
-simulator state and samples a new layout, so it costs milliseconds, not a reload.
+The scene is built once per env (meshes loaded once). An external reset re-creates the objects
+from their cached shapes and resets the arm's joints: a fresh rigid body carries no simulator
+history, so the same seed gives bit-identical layouts, and it costs a millisecond, not a reload.
+(PyBullet's saveState/restoreState keeps contact caches and split-impulse velocities across the
+restore, which made layouts drift by ~1e-7 m with the previous trajectory.)
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import pybullet as p
 
 from ..tasks import ContainerSpec, Task, TaskError, TaskRegistry
 from .bullet import Bullet, PhysicsSettings
-from .objects import FLOOR_THICKNESS, Body, load_container, load_object
+from .objects import FLOOR_THICKNESS, Body, load_container, load_object, respawn
 from .robot import RobotSettings, WidowX250
 
 
@@ -61,7 +64,6 @@ class PickPlaceScene:
         for name in (task.object, *task.distractors):
             self.objects[name] = load_object(self.sim, registry.objects[name])
         self.task = task
-        self._initial_state = self.sim.save()
         self._view = c.computeViewMatrixFromYawPitchRoll(
             s.camera_target, s.camera_distance, s.camera_yaw, s.camera_pitch, 0.0, 2
         )
@@ -85,7 +87,6 @@ class PickPlaceScene:
     def external_reset(self, rng: np.random.Generator, target_inside: bool) -> None:
         """New object layout; the target starts inside the container when ``target_inside``."""
         s = self.settings
-        self.sim.restore(self._initial_state)
         cxy = rng.uniform(s.container_low, s.container_high)
         self.sim.set_pose(self.container.uid, [cxy[0], cxy[1], s.table_z])
         placed: list[tuple[np.ndarray, float]] = []
@@ -99,9 +100,12 @@ class PickPlaceScene:
                 xy = self.sample_free_point(rng, body.radius, placed)
                 z = s.table_z + body.half_extents[2] + 0.002
             placed.append((xy, body.radius))
-            self.sim.set_pose(body.uid, [xy[0], xy[1], z], orn)
+            respawn(self.sim, body, [xy[0], xy[1], z], orn)
         self.robot.reset_arm()
         self.sim.step(s.settle_substeps)
+        # settled objects sleep, costing nothing until the arm touches them
+        for body in self.objects.values():
+            self.sim.client.changeDynamics(body.uid, -1, activationState=p.ACTIVATION_STATE_SLEEP)
         for body in self.objects.values():
             self.sim.client.changeDynamics(body.uid, -1, activationState=p.ACTIVATION_STATE_SLEEP)
 

@@ -1,0 +1,52 @@
+"""The console scripts, run for real as a user would."""
+
+import json
+import subprocess
+import sys
+
+import imageio.v3 as iio
+
+
+def _run(*args, cwd=None):
+    return subprocess.run(list(args), capture_output=True, text=True, timeout=600, cwd=cwd)
+
+
+def _script(name):
+    return str(__import__("pathlib").Path(sys.executable).with_name(name))
+
+
+def test_ariel_demo_writes_a_video(tmp_path):
+    out = tmp_path / "demo.gif"
+    res = _run(_script("ariel-demo"), "--trials", "3", "--steps", "12", "--size", "64", "--output", str(out))
+    assert res.returncode == 0, res.stderr
+    frames = iio.imread(out)
+    assert frames.shape == (3 * 13, 64, 64, 3)
+    assert "trials succeeded, external resets: 1" in res.stdout
+
+
+def test_ariel_demo_bad_input(tmp_path):
+    res = _run(_script("ariel-demo"), "--task", "put the duck in the sink", "--output", str(tmp_path / "x.gif"))
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ariel-demo: error: unknown task 'put the duck in the sink'")
+    res = _run(_script("ariel-demo"), "--output", str(tmp_path / "x.avi"))
+    assert res.returncode == 2 and "must end in .gif or .mp4" in res.stderr
+
+
+def test_ariel_scripted_eval_prints_a_table(tmp_path):
+    res = _run(
+        _script("ariel-scripted-eval"),
+        "--tasks", "duck_in_bowl,take the duck out of the bowl",
+        "--episodes", "2", "--steps", "30", "--json", str(tmp_path / "r.json"),
+    )
+    assert res.returncode == 0, res.stderr
+    assert "| `duck_in_bowl` | put the duck in the bowl | forward | train |" in res.stdout
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert set(data["results"]) == {"duck_in_bowl", "duck_out_of_bowl"}
+    assert all(0.0 <= v <= 1.0 for row in data["results"].values() for v in row.values())
+
+
+def test_ariel_scripted_eval_lists_tasks():
+    res = _run(_script("ariel-scripted-eval"), "--list")
+    assert res.returncode == 0
+    assert "duck_out_of_bowl" in res.stdout and "test" in res.stdout

@@ -1,0 +1,155 @@
+"""The gymnasium env: API conformance, reset-free mechanics, determinism, bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lerobot_ariel  # noqa: F401
+from lerobot_ariel.envs import GYM_ID
+from lerobot_ariel.tasks import TaskError
+
+
+@pytest.mark.parametrize("obs_type", ["pixels", "pixels_agent_pos", "state", "pixels_state"])
+def test_gymnasium_env_checker(obs_type):
+    env = gym.make(GYM_ID, task="put the duck in the bowl", obs_type=obs_type)
+    try:
+        check_env(env.unwrapped)
+    finally:
+        env.close()
+
+
+def test_registered_with_time_limit_and_render():
+    env = gym.make(GYM_ID, task="cube_in_box", max_episode_steps=5)
+    obs, info = env.reset(seed=0)
+    assert obs["pixels"]["top"].shape == (48, 48, 3) and obs["pixels"]["top"].dtype == np.uint8
+    assert obs["agent_pos"].shape == (16,)
+    assert env.unwrapped.task_description == "put the cube in the box"
+    assert env.metadata["render_fps"] == 24
+    for i in range(5):
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+    assert truncated and not terminated and "is_success" in info
+    frame = env.render()
+    assert frame.shape == (256, 256, 3) and frame.dtype == np.uint8 and frame.std() > 5
+    env.close()
+
+
+@pytest.mark.parametrize("size", [48, 64, 128])
+def test_image_sizes(make_env, size):
+    env = make_env(task="duck_in_bowl", image_size=size, obs_type="pixels")
+    obs, _ = env.reset(seed=0)
+    assert obs["pixels"]["top"].shape == (size, size, 3)
+
+
+def test_arm_only_reset_leaves_objects_where_they_were(make_env):
+    env = make_env(task="duck_in_bowl", obs_type="state")
+    env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+    before = env.scene.environment_state()
+    env.reset_arm()
+    after = env.scene.environment_state()
+    np.testing.assert_array_equal(before, after)
+    pos, _ = env.scene.robot.tcp_pose()
+    np.testing.assert_allclose(pos, env.scene.settings.robot.neutral_tcp, atol=2e-3)
+    assert env.scene.robot.gripper_open
+
+
+def test_reset_free_reset_only_resets_the_arm(make_env):
+    env = make_env(task="duck_in_bowl", obs_type="state", reset_free=True)
+    env.reset(seed=2)
+    assert env.external_resets == 1
+    cpos, _ = env.scene.sim.pose(env.scene.container.uid)
+    moved = [cpos[0] + 0.01, cpos[1] + 0.1, env.scene.settings.table_z + 0.03]
+    env.scene.sim.set_pose(env.scene.target.uid, moved)
+    env.reset()
+    assert env.external_resets == 1
+    np.testing.assert_allclose(env.scene.sim.pose(env.scene.target.uid)[0], moved, atol=1e-6)
+    env.reset(options={"external_reset": True})
+    assert env.external_resets == 2
+
+
+def test_switching_task_direction_keeps_the_scene(make_env):
+    env = make_env(task="duck_in_bowl", obs_type="state")
+    env.reset(seed=0)
+    before = env.scene.environment_state()
+    assert env.switch_direction() == "duck_out_of_bowl"
+    assert env.task_description == "take the duck out of the bowl"
+    np.testing.assert_array_equal(before, env.scene.environment_state())
+    env.set_task("put the duck in the bowl")
+    assert env.direction == "forward"
+    with pytest.raises(TaskError, match="create a new env"):
+        env.set_task("cube_in_box")
+
+
+def test_needs_external_reset_detects_unreachable_objects(make_env):
+    env = make_env(task="duck_in_bowl", obs_type="state", reset_free=True)
+    env.reset(seed=0)
+    assert env.needs_external_reset() is None
+    env.scene.sim.set_pose(env.scene.target.uid, [0.6, 0.25, -0.6])
+    assert "fell off the table" in env.needs_external_reset()
+    env.scene.sim.set_pose(env.scene.target.uid, [0.95, 0.25, env.scene.settings.table_z + 0.02])
+    assert "out of the arm's reach" in env.needs_external_reset()
+    env.reset()  # reset-free, but the scene needs a person: a full reset happens
+    assert env.external_resets == 2 and env.needs_external_reset() is None
+
+
+def _rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    trace = [obs]
+    for a in actions:
+        trace.append(env.step(a)[0])
+    return trace
+
+
+def test_same_seed_and_actions_give_the_same_observations(make_env):
+    actions = np.random.default_rng(5).uniform(-1, 1, (25, 7)).astype(np.float32)
+    env_a = make_env(task="duck_in_bowl", obs_type="pixels_state")
+    env_b = make_env(task="duck_in_bowl", obs_type="pixels_state")
+    for seed in range(3):  # a history of contacts with the target must not leak into the next reset
+        _rollout(env_a, seed, np.random.default_rng(seed).uniform(-1, 1, (20, 7)).astype(np.float32))
+    a1 = _rollout(env_a, 11, actions)
+    a2 = _rollout(env_a, 11, actions)  # same env again after other steps
+    b = _rollout(env_b, 11, actions)
+    for x, y, z in zip(a1, a2, b, strict=True):
+        for key in ("agent_pos", "environment_state"):
+            np.testing.assert_array_equal(x[key], y[key])
+            np.testing.assert_array_equal(x[key], z[key])
+        np.testing.assert_array_equal(x["pixels"]["top"], z["pixels"]["top"])
+    other = _rollout(env_b, 12, actions)
+    assert not np.array_equal(other[0]["environment_state"], a1[0]["environment_state"])
+
+
+def test_unknown_task_lists_known_tasks(make_env):
+    with pytest.raises(TaskError, match=r"unknown task 'put the duck in the sink'; known tasks: duck_in_bowl"):
+        make_env(task="put the duck in the sink")
+
+
+def test_unsupported_image_size(make_env):
+    with pytest.raises(ValueError, match=r"unsupported image size 96; use one of \(48, 64, 128\)"):
+        make_env(image_size=96)
+
+
+def test_unknown_obs_type(make_env):
+    with pytest.raises(ValueError, match="unknown obs_type 'rgb'"):
+        make_env(obs_type="rgb")
+
+
+def test_bad_actions(make_env):
+    env = make_env(obs_type="state")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(7,\)"):
+        env.step(np.zeros(6))
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.array([0, 0, np.nan, 0, 0, 0, 0]))
+
+
+def test_actions_are_clipped_and_the_workspace_holds(make_env):
+    env = make_env(task="duck_in_bowl", obs_type="state")
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.array([5, 5, -5, 0, 0, 0, 1], dtype=np.float32))
+    pos, _ = env.scene.robot.tcp_pose()
+    rs = env.scene.settings.robot
+    assert np.all(pos >= np.subtract(rs.workspace_low, 0.01)) and np.all(pos <= np.add(rs.workspace_high, 0.01))
