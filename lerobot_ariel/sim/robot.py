@@ -41,12 +41,13 @@ class RobotSettings:
     finger_open: float = 0.037
     finger_closed: float = 0.015
     finger_force: float = 30.0
+    finger_position_gain: float = 0.3
     arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
     arm_position_gain: float = 0.3
     ik_iterations: int = 100
     ik_damping: float = 1e-3
     # Extra substeps run when the gripper opens or closes, so a grasp completes within one action.
-    gripper_toggle_substeps: int = 25
+    gripper_toggle_substeps: int = 15
     gripper_threshold: float = 0.5
 
 
@@ -162,6 +163,7 @@ class WidowX250:
             p.POSITION_CONTROL,
             targetPositions=[target, -target],
             forces=[s.finger_force, s.finger_force],
+            positionGains=[s.finger_position_gain, s.finger_position_gain],
         )
 
     def reset_arm(self) -> None:
