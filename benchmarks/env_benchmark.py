@@ -27,11 +27,11 @@ from lerobot_ariel.scripted import ScriptedPickPlacePolicy, ScriptedSettings
 TASKS = ("duck_in_bowl", "cube_in_box", "teddy_in_tray", "lego_on_plate")
 
 
-def ariel_steps_per_second(obs_type: str, steps: int, actions: str) -> float:
+def ariel_steps_per_second(obs_type: str, steps: int, actions: str, solver_iterations: int = 150) -> float:
     """Env steps per second (env.step only), averaged over a few training tasks."""
     total_time, total_steps = 0.0, 0
     for task in TASKS:
-        env = WidowXPickPlaceEnv(task=task, obs_type=obs_type, image_size=48)
+        env = WidowXPickPlaceEnv(task=task, obs_type=obs_type, image_size=48, solver_iterations=solver_iterations)
         policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=0.1), seed=0)
         rng = np.random.default_rng(0)
         env.reset(seed=0)
@@ -117,6 +117,8 @@ def main() -> None:
     for actions in ("scripted", "random"):
         a[f"steps/s, 48x48 image + state, {actions} actions"] = ariel_steps_per_second("pixels_agent_pos", args.steps, actions)
         a[f"steps/s, state only, {actions} actions"] = ariel_steps_per_second("state", args.steps, actions)
+    a["steps/s, 48x48 image + state, scripted, 50 solver iters"] = ariel_steps_per_second("pixels_agent_pos", args.steps, "scripted", 50)
+    a["steps/s, state only, scripted, 50 solver iters"] = ariel_steps_per_second("state", args.steps, "scripted", 50)
     a["arm-only reset, ms"] = ariel_reset_ms("arm", args.resets)
     a["full reset, ms"] = ariel_reset_ms("full", args.resets)
     panda = panda_figures(args.steps, args.resets)
@@ -126,7 +128,7 @@ def main() -> None:
     for env_name, figures in rows.items():
         print(f"\n{env_name}")
         for k, v in figures.items():
-            print(f"  {k:48s} {v:10.1f}")
+            print(f"  {k:54s} {v:10.1f}")
     if panda is None:
         print("\n(panda-gym not installed: pip install panda-gym for the side-by-side figures)")
     if args.json:

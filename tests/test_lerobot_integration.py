@@ -63,6 +63,7 @@ def test_state_obs_type_features():
         (["--image_size=32"], "unsupported image size 32"),
         (["--obs_type=depth"], "unknown obs_type 'depth'"),
         (["--episode_length=0"], "episode_length must be at least 1"),
+        (["--solver_iterations=0"], "solver_iterations must be at least 1"),
     ],
 )
 def test_bad_config_values_fail_clearly(args, message):

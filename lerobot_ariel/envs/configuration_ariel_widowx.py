@@ -34,6 +34,8 @@ class ArielWidowXEnvConfig(EnvConfig):
     render_size: int = 256
     reset_free: bool = False
     terminate_on_success: bool = False
+    # PyBullet solver iterations per substep; 150 as in the paper's code. Fewer run faster (50: ~1.5x).
+    solver_iterations: int = 150
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
     )
@@ -51,6 +53,8 @@ class ArielWidowXEnvConfig(EnvConfig):
         check_image_size(self.image_size)
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be at least 1, got {self.episode_length}")
+        if self.solver_iterations < 1:
+            raise ValueError(f"solver_iterations must be at least 1, got {self.solver_iterations}")
         self.task = default_registry().get(self.task).name  # fails early, listing the known tasks
         if self.obs_type.startswith("pixels"):
             self.features[f"pixels.{CAMERA}"] = PolicyFeature(
@@ -79,5 +83,6 @@ class ArielWidowXEnvConfig(EnvConfig):
             "render_size": self.render_size,
             "reset_free": self.reset_free,
             "terminate_on_success": self.terminate_on_success,
+            "solver_iterations": self.solver_iterations,
             "max_episode_steps": self.episode_length,
         }

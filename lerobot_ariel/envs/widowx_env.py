@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -53,6 +54,7 @@ class WidowXPickPlaceEnv(gym.Env):
         render_size: int = 256,
         reset_free: bool = False,
         terminate_on_success: bool = False,
+        solver_iterations: int | None = None,
         registry: TaskRegistry | None = None,
         scene_settings: SceneSettings | None = None,
     ):
@@ -68,7 +70,14 @@ class WidowXPickPlaceEnv(gym.Env):
         self.render_size = render_size
         self.reset_free = reset_free
         self.terminate_on_success = terminate_on_success
-        self.scene = PickPlaceScene(self.registry, self._task, scene_settings or SceneSettings())
+        scene_settings = scene_settings or SceneSettings()
+        if solver_iterations is not None:
+            if solver_iterations < 1:
+                raise ValueError(f"solver_iterations must be at least 1, got {solver_iterations}")
+            scene_settings = replace(
+                scene_settings, physics=replace(scene_settings.physics, solver_iterations=solver_iterations)
+            )
+        self.scene = PickPlaceScene(self.registry, self._task, scene_settings)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / (self.scene.sim.physics.timestep * self.scene.sim.physics.substeps_per_action))}
         self._has_layout = False
         self.external_resets = 0

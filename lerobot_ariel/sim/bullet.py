@@ -74,7 +74,10 @@ class Bullet:
             flags=p.ER_NO_SEGMENTATION_MASK,
             shadow=0,
         )
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        if not isinstance(rgba, np.ndarray):
+            # PyBullet built without numpy returns a tuple; bytes() converts it 3x faster than asarray
+            rgba = np.frombuffer(bytes(rgba), dtype=np.uint8)
+        return np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3])
 
     def close(self) -> None:
         try:

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 import pybullet as p
+from scipy.spatial import ConvexHull
 
 from ..tasks import ContainerSpec, ObjectSpec
 from .bullet import Bullet
@@ -30,6 +31,25 @@ class Body:
     @property
     def radius(self) -> float:
         return float(np.hypot(self.half_extents[0], self.half_extents[1]))
+
+
+MAX_RENDER_TRIANGLES = 1000
+
+
+@lru_cache(maxsize=None)
+def _triangle_count(path: str) -> int:
+    with open(path) as f:
+        return sum(line.count(" ") - 2 for line in f if line.startswith("f "))
+
+
+def _outward(hull: ConvexHull) -> np.ndarray:
+    """Hull triangles wound counter-clockwise seen from outside (scipy's order is arbitrary)."""
+    tri = hull.simplices.copy()
+    pts = hull.points
+    normals = np.cross(pts[tri[:, 1]] - pts[tri[:, 0]], pts[tri[:, 2]] - pts[tri[:, 0]])
+    flip = np.einsum("ij,ij->i", normals, hull.equations[:, :3]) < 0
+    tri[flip] = tri[flip][:, ::-1]
+    return tri
 
 
 @lru_cache(maxsize=None)
@@ -62,9 +82,20 @@ def load_object(sim: Bullet, spec: ObjectSpec) -> Body:
         scale = [spec.scale] * 3
         # One convex hull of all vertices: cheaper to simulate than a multi-part (VHACD) compound.
         col = c.createCollisionShape(p.GEOM_MESH, vertices=(verts - centre).tolist())
-        vis = c.createVisualShape(
-            p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=list(spec.rgba), visualFramePosition=offset
-        )
+        if _triangle_count(path) > MAX_RENDER_TRIANGLES:
+            # Rendering cost grows with triangles and the scene renders every step: draw a heavy mesh as
+            # its convex hull (a few hundred triangles), which at 48-128 px looks the same.
+            hull = ConvexHull(verts - centre)
+            vis = c.createVisualShape(
+                p.GEOM_MESH,
+                vertices=hull.points.tolist(),
+                indices=_outward(hull).ravel().tolist(),
+                rgbaColor=list(spec.rgba),
+            )
+        else:
+            vis = c.createVisualShape(
+                p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=list(spec.rgba), visualFramePosition=offset
+            )
     body = Body(spec.name, -1, np.asarray(half), col, vis, spec.mass)
     respawn(sim, body, (0.0, 0.0, 0.0))
     return body

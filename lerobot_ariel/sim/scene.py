@@ -52,7 +52,14 @@ class PickPlaceScene:
         s = settings
         table_half = [0.5, 0.5, 0.025]
         table_col = c.createCollisionShape(p.GEOM_BOX, halfExtents=table_half)
-        table_vis = c.createVisualShape(p.GEOM_BOX, halfExtents=table_half, rgbaColor=[0.72, 0.62, 0.50, 1])
+        # Only the table's top is ever seen: one quad renders at half the cost of a box's twelve triangles.
+        hx, hy, hz = table_half
+        table_vis = c.createVisualShape(
+            p.GEOM_MESH,
+            vertices=[[-hx, -hy, hz], [hx, -hy, hz], [hx, hy, hz], [-hx, hy, hz]],
+            indices=[0, 1, 2, 0, 2, 3],
+            rgbaColor=[0.72, 0.62, 0.50, 1],
+        )
         self.table = c.createMultiBody(
             0, table_col, table_vis, basePosition=[0.6, 0.25, s.table_z - table_half[2]], useMaximalCoordinates=True
         )
