@@ -75,11 +75,13 @@ def panda_figures(steps: int, repeats: int) -> dict[str, float] | None:
         return None
     out = {}
     for label, render in (("48x48 render", True), ("state only", False)):
-        env = gym.make("PandaPickAndPlace-v3", render_mode="rgb_array", renderer="Tiny", render_width=48, render_height=48)
+        env = gym.make(
+            "PandaPickAndPlace-v3", render_mode="rgb_array", renderer="Tiny", render_width=48, render_height=48
+        )
         env.reset(seed=0)
         env.action_space.seed(0)
         elapsed = 0.0
-        for i in range(steps):
+        for _i in range(steps):
             a = env.action_space.sample()
             t = time.perf_counter()
             _, _, term, trunc, _ = env.step(a)
@@ -93,7 +95,7 @@ def panda_figures(steps: int, repeats: int) -> dict[str, float] | None:
     env = gym.make("PandaPickAndPlace-v3")
     env.reset(seed=0)
     times = []
-    for i in range(repeats):
+    for _i in range(repeats):
         for _ in range(5):
             env.step(env.action_space.sample())
         t = time.perf_counter()
@@ -115,16 +117,23 @@ def main() -> None:
     rows: dict[str, dict[str, float]] = {"ariel_widowx": {}}
     a = rows["ariel_widowx"]
     for actions in ("scripted", "random"):
-        a[f"steps/s, 48x48 image + state, {actions} actions"] = ariel_steps_per_second("pixels_agent_pos", args.steps, actions)
+        a[f"steps/s, 48x48 image + state, {actions} actions"] = ariel_steps_per_second(
+            "pixels_agent_pos", args.steps, actions
+        )
         a[f"steps/s, state only, {actions} actions"] = ariel_steps_per_second("state", args.steps, actions)
-    a["steps/s, 48x48 image + state, scripted, 50 solver iters"] = ariel_steps_per_second("pixels_agent_pos", args.steps, "scripted", 50)
+    a["steps/s, 48x48 image + state, scripted, 50 solver iters"] = ariel_steps_per_second(
+        "pixels_agent_pos", args.steps, "scripted", 50
+    )
     a["steps/s, state only, scripted, 50 solver iters"] = ariel_steps_per_second("state", args.steps, "scripted", 50)
     a["arm-only reset, ms"] = ariel_reset_ms("arm", args.resets)
     a["full reset, ms"] = ariel_reset_ms("full", args.resets)
     panda = panda_figures(args.steps, args.resets)
     if panda is not None:
         rows["PandaPickAndPlace-v3"] = panda
-    print(f"# env benchmark, {date.today()}, {platform.processor() or platform.machine()}, one core, python {platform.python_version()}")
+    print(
+        f"# env benchmark, {date.today()}, {platform.processor() or platform.machine()}, one core, "
+        f"python {platform.python_version()}"
+    )
     for env_name, figures in rows.items():
         print(f"\n{env_name}")
         for k, v in figures.items():

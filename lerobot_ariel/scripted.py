@@ -52,7 +52,9 @@ class ScriptedPickPlacePolicy:
             cpos, _ = scene.sim.pose(scene.container.uid)
             self.drop_xy = cpos[:2].copy()
         else:
-            taken = [(scene.sim.pose(b.uid)[0][:2], b.radius) for n, b in scene.objects.items() if n != scene.task.object]
+            taken = [
+                (scene.sim.pose(b.uid)[0][:2], b.radius) for n, b in scene.objects.items() if n != scene.task.object
+            ]
             self.drop_xy = scene.sample_free_point(self.rng, scene.target.radius, taken)
 
     def _grasp_yaw(self, obj_orn: np.ndarray, gripper_yaw: float) -> float:
@@ -88,7 +90,10 @@ class ScriptedPickPlacePolicy:
             goal = grasp
             if np.linalg.norm(tcp[:2] - obj[:2]) > 2 * s.xy_tolerance:
                 self.phase = APPROACH
-            elif np.linalg.norm(tcp[:2] - grasp[:2]) < s.grasp_tolerance and abs(tcp[2] - grasp[2]) < s.grasp_height_tolerance:
+            elif (
+                np.linalg.norm(tcp[:2] - grasp[:2]) < s.grasp_tolerance
+                and abs(tcp[2] - grasp[2]) < s.grasp_height_tolerance
+            ):
                 # close while still moving to the grasp point; lifting starts with the next action
                 self.phase = LIFT
                 gripper = -1.0

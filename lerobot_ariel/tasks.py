@@ -109,8 +109,26 @@ class TaskRegistry:
         fwd = f"{obj}_{c.preposition}_{cont}"
         bwd = f"{obj}_{back_name}_{cont}"
         for t in (
-            Task(fwd, f"put the {o_phrase} {c.preposition} the {c_phrase}", obj, cont, "forward", bwd, split, tuple(distractors)),
-            Task(bwd, f"take the {o_phrase} {back_text} the {c_phrase}", obj, cont, "backward", fwd, split, tuple(distractors)),
+            Task(
+                fwd,
+                f"put the {o_phrase} {c.preposition} the {c_phrase}",
+                obj,
+                cont,
+                "forward",
+                bwd,
+                split,
+                tuple(distractors),
+            ),
+            Task(
+                bwd,
+                f"take the {o_phrase} {back_text} the {c_phrase}",
+                obj,
+                cont,
+                "backward",
+                fwd,
+                split,
+                tuple(distractors),
+            ),
         ):
             if t.name in self.tasks:
                 raise TaskError(f"task registry {self.source}: task {t.name!r} is defined twice")

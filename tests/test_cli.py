@@ -36,8 +36,14 @@ def test_ariel_demo_bad_input(tmp_path):
 def test_ariel_scripted_eval_prints_a_table(tmp_path):
     res = _run(
         _script("ariel-scripted-eval"),
-        "--tasks", "duck_in_bowl,take the duck out of the bowl",
-        "--episodes", "2", "--steps", "30", "--json", str(tmp_path / "r.json"),
+        "--tasks",
+        "duck_in_bowl,take the duck out of the bowl",
+        "--episodes",
+        "2",
+        "--steps",
+        "30",
+        "--json",
+        str(tmp_path / "r.json"),
     )
     assert res.returncode == 0, res.stderr
     assert "| `duck_in_bowl` | put the duck in the bowl | forward | train |" in res.stdout

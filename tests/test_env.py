@@ -26,7 +26,7 @@ def test_registered_with_time_limit_and_render():
     assert obs["agent_pos"].shape == (16,)
     assert env.unwrapped.task_description == "put the cube in the box"
     assert env.metadata["render_fps"] == 24
-    for i in range(5):
+    for _i in range(5):
         _, _, terminated, truncated, info = env.step(env.action_space.sample())
     assert truncated and not terminated and "is_success" in info
     frame = env.render()
@@ -153,3 +153,13 @@ def test_actions_are_clipped_and_the_workspace_holds(make_env):
     pos, _ = env.scene.robot.tcp_pose()
     rs = env.scene.settings.robot
     assert np.all(pos >= np.subtract(rs.workspace_low, 0.01)) and np.all(pos <= np.add(rs.workspace_high, 0.01))
+
+
+def test_constructor_seed_seeds_the_first_reset(make_env):
+    a = make_env(task="duck_in_bowl", obs_type="state", seed=7)
+    b = make_env(task="duck_in_bowl", obs_type="state")
+    obs_a, _ = a.reset()
+    obs_b, _ = b.reset(seed=7)
+    np.testing.assert_array_equal(obs_a["environment_state"], obs_b["environment_state"])
+    obs_a2, _ = a.reset()  # later resets continue the seeded stream, as gymnasium's do
+    assert not np.array_equal(obs_a2["environment_state"], obs_a["environment_state"])

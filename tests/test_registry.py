@@ -19,7 +19,8 @@ def test_training_and_held_out_tasks():
     assert any(
         reg.tasks[t].object in train_objects
         and reg.tasks[t].container in train_containers
-        and reg.tasks[t].object + reg.tasks[t].container not in {reg.tasks[u].object + reg.tasks[u].container for u in train}
+        and reg.tasks[t].object + reg.tasks[t].container
+        not in {reg.tasks[u].object + reg.tasks[u].container for u in train}
         for t in test
     ), "no new combination of seen objects and containers"
 

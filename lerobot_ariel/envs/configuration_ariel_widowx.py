@@ -36,6 +36,8 @@ class ArielWidowXEnvConfig(EnvConfig):
     terminate_on_success: bool = False
     # PyBullet solver iterations per substep; 150 as in the paper's code. Fewer run faster (50: ~1.5x).
     solver_iterations: int = 150
+    # Seed of the env's first reset when the caller passes none (lerobot-eval passes its own --seed).
+    seed: int | None = None
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
     )
@@ -84,5 +86,6 @@ class ArielWidowXEnvConfig(EnvConfig):
             "reset_free": self.reset_free,
             "terminate_on_success": self.terminate_on_success,
             "solver_iterations": self.solver_iterations,
+            "seed": self.seed,
             "max_episode_steps": self.episode_length,
         }

@@ -55,6 +55,7 @@ class WidowXPickPlaceEnv(gym.Env):
         reset_free: bool = False,
         terminate_on_success: bool = False,
         solver_iterations: int | None = None,
+        seed: int | None = None,
         registry: TaskRegistry | None = None,
         scene_settings: SceneSettings | None = None,
     ):
@@ -78,15 +79,17 @@ class WidowXPickPlaceEnv(gym.Env):
                 scene_settings, physics=replace(scene_settings.physics, solver_iterations=solver_iterations)
             )
         self.scene = PickPlaceScene(self.registry, self._task, scene_settings)
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / (self.scene.sim.physics.timestep * self.scene.sim.physics.substeps_per_action))}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": round(1.0 / (self.scene.sim.physics.timestep * self.scene.sim.physics.substeps_per_action)),
+        }
         self._has_layout = False
+        self._default_seed = seed  # used by the first reset() that passes no seed
         self.external_resets = 0
 
         obs: dict[str, spaces.Space] = {}
         if obs_type.startswith("pixels"):
-            obs["pixels"] = spaces.Dict(
-                {CAMERA: spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)}
-            )
+            obs["pixels"] = spaces.Dict({CAMERA: spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)})
         if obs_type in ("pixels_agent_pos", "state", "pixels_state"):
             obs["agent_pos"] = spaces.Box(-np.inf, np.inf, (len(STATE_NAMES),), dtype=np.float32)
         if obs_type in ("state", "pixels_state"):
@@ -121,6 +124,8 @@ class WidowXPickPlaceEnv(gym.Env):
 
     # --- gym API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is None and self._default_seed is not None:
+            seed, self._default_seed = self._default_seed, None
         super().reset(seed=seed)
         options = options or {}
         if "task" in options:

@@ -44,7 +44,9 @@ class Bullet:
             self.client = _Client(connection_mode=p.DIRECT)
         self.client.setAdditionalSearchPath(pybullet_data.getDataPath())
         self.client.setTimeStep(physics.timestep)
-        self.client.setPhysicsEngineParameter(numSolverIterations=physics.solver_iterations, deterministicOverlappingPairs=1)
+        self.client.setPhysicsEngineParameter(
+            numSolverIterations=physics.solver_iterations, deterministicOverlappingPairs=1
+        )
         self.client.setGravity(0, 0, physics.gravity)
 
     @staticmethod

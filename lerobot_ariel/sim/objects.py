@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pybullet as p
@@ -36,7 +36,7 @@ class Body:
 MAX_RENDER_TRIANGLES = 1000
 
 
-@lru_cache(maxsize=None)
+@cache
 def _triangle_count(path: str) -> int:
     with open(path) as f:
         return sum(line.count(" ") - 2 for line in f if line.startswith("f "))
@@ -52,7 +52,7 @@ def _outward(hull: ConvexHull) -> np.ndarray:
     return tri
 
 
-@lru_cache(maxsize=None)
+@cache
 def _mesh_vertices(path: str) -> np.ndarray:
     """Vertices of an OBJ file, read once per file."""
     verts = []

@@ -154,11 +154,7 @@ class PickPlaceScene:
         s = self.settings
         cpos, _ = self.sim.pose(self.container.uid)
         inside_spawn = bool(np.all(pos[:2] >= s.spawn_low) and np.all(pos[:2] <= s.spawn_high))
-        return (
-            inside_spawn
-            and pos[2] < s.table_z + s.low_height
-            and not self._near_container(pos[:2], cpos[:2], 0.0)
-        )
+        return inside_spawn and pos[2] < s.table_z + s.low_height and not self._near_container(pos[:2], cpos[:2], 0.0)
 
     def success(self, direction: str | None = None) -> bool:
         pos, _ = self.sim.pose(self.target.uid)
