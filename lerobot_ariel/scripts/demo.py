@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     for trial in tqdm(range(args.trials), desc="trials", unit="trial"):
         reason = env.needs_external_reset()
         if trial > 0 and (trial % args.reset_every == 0 or reason):
+            tqdm.write(f"external reset before trial {trial}: {reason or f'every {args.reset_every} trials'}")
             env.external_reset()
         env.reset_arm()
         policy.reset()
