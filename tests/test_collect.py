@@ -1,0 +1,123 @@
+"""ariel-collect: reset-free scripted collection into a LeRobotDataset, run for real on small data."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lerobot_ariel.collect import CollectionConfig, collect_pair
+from lerobot_ariel.dataset_schema import read_task_table
+
+
+def _cli(*args, cwd=None):
+    exe = str(Path(sys.executable).with_name("ariel-collect"))
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=900, cwd=cwd)
+
+
+class _RecordingDataset:
+    """Stands in for LeRobotDataset.add_frame/save_episode to inspect what collection writes."""
+
+    def __init__(self):
+        self.episodes, self._frames = [], []
+
+    def add_frame(self, frame):
+        self._frames.append(frame)
+
+    def save_episode(self):
+        self.episodes.append(self._frames)
+        self._frames = []
+
+
+def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
+    cfg = CollectionConfig(
+        repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=6, steps=30, external_reset_every=4
+    )
+    ds = _RecordingDataset()
+    report = collect_pair("cube_in_box", cfg, ds, seed=3)
+    assert report.per_task["cube_in_box"].trajectories == 6
+    assert report.per_task["cube_out_of_box"].trajectories == 6
+    assert len(ds.episodes) == 12 and all(len(ep) == 30 for ep in ds.episodes)
+    for ep in ds.episodes:
+        assert [bool(f["next.done"][0]) for f in ep] == [False] * 29 + [True]
+        assert len({f["task"] for f in ep}) == 1
+        assert set(np.concatenate([f["next.reward"] for f in ep])) <= {0.0, 1.0}
+    # the direction switches only after a successful trajectory, or once its quota is full
+    tasks = [ep[0]["task"] for ep in ds.episodes]
+    done = dict.fromkeys(tasks, 0)
+    for i in range(len(tasks) - 1):
+        done[tasks[i]] += 1
+        if tasks[i + 1] != tasks[i]:
+            succeeded = any(f["next.reward"][0] > 0 for f in ds.episodes[i])
+            assert succeeded or done[tasks[i]] == 6
+    assert report.external_resets >= 12 // 4
+
+
+def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
+    root = tmp_path / "prior"
+    res = _cli(
+        "--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "2", "--steps", "6",
+        "--workers", "1", "--repo-id", "local/tiny",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "| put the duck in the bowl | forward | 2 |" in res.stdout
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/tiny", root=root)
+    assert ds.num_episodes == 4 and ds.num_frames == 24
+    frame = ds[5]
+    assert frame["observation.images.top"].shape == (3, 48, 48)
+    assert frame["observation.state"].shape == (16,)
+    assert frame["observation.environment_state"].shape == (28,)
+    assert frame["action"].shape == (7,)
+    assert bool(frame["next.done"]) and frame["task"] in ("put the duck in the bowl", "take the duck out of the bowl")
+    assert "next.reward" in ds.meta.stats
+    table = read_task_table(root)
+    assert table["take the duck out of the bowl"]["direction"] == "backward"
+    assert table["put the duck in the bowl"]["reverse"] == "take the duck out of the bowl"
+    report = json.loads((root / "meta" / "ariel_collection.json").read_text())
+    assert report["per_task"]["duck_in_bowl"]["trajectories"] == 2
+
+
+def test_ariel_collect_in_parallel_merges_one_dataset(tmp_path):
+    root = tmp_path / "prior"
+    res = _cli(
+        "--root", str(root), "--tasks", "duck_in_bowl,cube_in_box", "--trajectories-per-task", "1", "--steps", "5",
+        "--workers", "2", "--repo-id", "local/par",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/par", root=root)
+    assert ds.num_episodes == 4 and ds.num_frames == 20
+    assert set(ds.meta.tasks.index) == {
+        "put the duck in the bowl",
+        "take the duck out of the bowl",
+        "put the cube in the box",
+        "take the cube out of the box",
+    }
+    assert not any(p.name.endswith(".shards") for p in tmp_path.iterdir())
+
+
+def test_ariel_collect_bad_input_leaves_data_alone(tmp_path):
+    root = tmp_path / "existing"
+    root.mkdir()
+    (root / "keep.txt").write_text("mine")
+    res = _cli("--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "1")
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines()[-1].startswith("ariel-collect: error:")
+    assert "already exists" in res.stderr and (root / "keep.txt").read_text() == "mine"
+    res = _cli("--root", str(tmp_path / "new"), "--tasks", "put the duck in the sink")
+    assert res.returncode == 2 and "unknown task 'put the duck in the sink'" in res.stderr
+    res = _cli("--root", str(tmp_path / "new"), "--steps", "0")
+    assert res.returncode == 2 and "--steps must be at least 1" in res.stderr
+    assert not (tmp_path / "new").exists()
+
+
+@pytest.mark.parametrize("key", ["take the cube out of the box", "cube_out_of_box"])
+def test_backward_names_resolve_to_their_pair(key):
+    from lerobot_ariel.collect import check_tasks
+
+    assert check_tasks([key, "cube_in_box"]) == ["cube_in_box"]
