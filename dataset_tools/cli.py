@@ -1,0 +1,61 @@
+"""``ariel-dataset``: inspect ARIEL datasets.
+
+ariel-dataset info --root DIR               per-task episodes, directions, success rates
+ariel-dataset validate --root DIR           check the dataset is usable by the ARIEL policy
+ariel-dataset export-video --root DIR --episode N --output ep.mp4
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from .inspect import DatasetError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ariel-dataset", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    for name, text in (("info", "per-task summary"), ("validate", "check usability by ARIEL")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("--root", type=Path, required=True)
+        p.add_argument("--repo-id", default="local/dataset")
+    p = sub.add_parser("export-video", help="one episode's camera as .mp4 or .gif")
+    p.add_argument("--root", type=Path, required=True)
+    p.add_argument("--repo-id", default="local/dataset")
+    p.add_argument("--episode", type=int, default=0)
+    p.add_argument("--camera", default=None)
+    p.add_argument("--output", type=Path, required=True)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
+    from .export import export_episode
+    from .inspect import load, summary_table, validate
+
+    try:
+        ds = load(args.root, args.repo_id)
+        if args.command == "export-video":
+            if args.output.suffix not in (".mp4", ".gif"):
+                raise DatasetError(f"--output must end in .mp4 or .gif, got {args.output}")
+            n = export_episode(ds, args.episode, args.output, args.camera)
+            print(f"wrote {n} frames of episode {args.episode} to {args.output}")
+            return 0
+        summaries = validate(ds)
+    except DatasetError as e:
+        print(f"ariel-dataset: error: {e}", file=sys.stderr)
+        return 2
+    if args.command == "info":
+        print(f"{args.root}: {ds.num_episodes} episodes, {ds.num_frames} frames, {ds.fps} fps")
+        print(summary_table(summaries))
+    else:
+        print(f"ok: {args.root} is usable by ARIEL ({ds.num_episodes} episodes, {len(summaries)} tasks)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

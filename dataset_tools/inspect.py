@@ -1,0 +1,98 @@
+"""Checks that a LeRobotDataset is usable by ARIEL, and a per-task summary of it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE, read_task_table
+
+
+class DatasetError(ValueError):
+    """A dataset ARIEL cannot use; the message says what to fix."""
+
+
+@dataclass
+class TaskSummary:
+    task: str
+    direction: str
+    episodes: int
+    frames: int
+    success_rate: float
+
+
+def load(root: str | Path, repo_id: str = "local/dataset"):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(root)
+    if not (root / "meta" / "info.json").exists():
+        raise DatasetError(f"{root} is not a LeRobotDataset (no meta/info.json)")
+    try:
+        return LeRobotDataset(repo_id, root=root)
+    except Exception as e:  # LeRobot raises many kinds for broken datasets
+        raise DatasetError(f"{root} could not be loaded as a LeRobotDataset: {type(e).__name__}: {e}") from e
+
+
+def validate(ds) -> list[TaskSummary]:
+    """Raise DatasetError on the first problem; return the per-task summary when all is well."""
+    feats = ds.meta.features
+    root = Path(ds.root)
+    for key in (REWARD, DONE):
+        if key not in feats:
+            raise DatasetError(
+                f"{root}: no '{key}' feature; label rewards first (0/1 next.reward and next.done per frame) "
+                "or collect with ariel-collect"
+            )
+    if "action" not in feats:
+        raise DatasetError(f"{root}: no 'action' feature")
+    if not any(k.startswith("observation.images.") or k == "observation.environment_state" for k in feats):
+        raise DatasetError(f"{root}: needs camera images (observation.images.*) or observation.environment_state")
+    try:
+        table = read_task_table(root)
+    except FileNotFoundError as e:
+        raise DatasetError(
+            f"{root}: {TASK_TABLE_FILE} is missing, so forward and backward tasks cannot be told apart"
+        ) from e
+    tasks = list(ds.meta.tasks.index)
+    missing = [t for t in tasks if t not in table]
+    if missing:
+        raise DatasetError(f"{root}: task(s) {missing} are not in {TASK_TABLE_FILE}")
+    hf = ds.hf_dataset.with_format("numpy")
+    reward = np.asarray(hf[REWARD], dtype=np.float64).reshape(-1)
+    done = np.asarray(hf[DONE]).reshape(-1).astype(bool)
+    episode = np.asarray(hf["episode_index"]).reshape(-1)
+    task_index = np.asarray(hf["task_index"]).reshape(-1)
+    if not np.all(np.isfinite(reward)):
+        raise DatasetError(f"{root}: '{REWARD}' contains NaN or inf")
+    if not np.all(np.isin(reward, (0.0, 1.0))):
+        bad = np.unique(reward[~np.isin(reward, (0.0, 1.0))])[:5]
+        raise DatasetError(f"{root}: '{REWARD}' must be sparse 0/1, found {bad.tolist()}")
+    for key in ("action", "observation.state", "observation.environment_state"):
+        if key in feats and not np.all(np.isfinite(np.asarray(hf[key], dtype=np.float64))):
+            raise DatasetError(f"{root}: '{key}' contains NaN or inf")
+    last = np.r_[episode[1:] != episode[:-1], True]
+    if not np.all(done[last]):
+        raise DatasetError(f"{root}: '{DONE}' is not True on the last frame of every episode")
+    summaries = []
+    for t_idx, task in enumerate(tasks):
+        eps = np.unique(episode[task_index == t_idx])
+        succ = [reward[episode == e].max() > 0 for e in eps]
+        summaries.append(
+            TaskSummary(
+                task=task,
+                direction=table[task]["direction"],
+                episodes=len(eps),
+                frames=int(np.sum(task_index == t_idx)),
+                success_rate=float(np.mean(succ)) if succ else 0.0,
+            )
+        )
+    return summaries
+
+
+def summary_table(summaries: list[TaskSummary]) -> str:
+    lines = ["| task | direction | episodes | frames | success rate |", "|---|---|---:|---:|---:|"]
+    for s in summaries:
+        lines.append(f"| {s.task} | {s.direction} | {s.episodes} | {s.frames} | {s.success_rate:.2f} |")
+    return "\n".join(lines)

@@ -1,0 +1,127 @@
+"""ariel-dataset info / validate / export-video, on data made here, and their errors."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lerobot_ariel.dataset_schema import TASK_TABLE_FILE
+
+
+def _tool(*args):
+    exe = str(Path(sys.executable).with_name("ariel-dataset"))
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data") / "prior"
+    exe = str(Path(sys.executable).with_name("ariel-collect"))
+    res = subprocess.run(
+        [exe, "--root", str(root), "--tasks", "cube_in_box", "--trajectories-per-task", "2", "--steps", "8",
+         "--workers", "1"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    return root
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_info_and_validate(collected):
+    res = _tool("info", "--root", str(collected))
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "4 episodes, 32 frames" in res.stdout
+    assert "| put the cube in the box | forward | 2 | 16 |" in res.stdout
+    assert "| take the cube out of the box | backward | 2 | 16 |" in res.stdout
+    res = _tool("validate", "--root", str(collected))
+    assert res.returncode == 0 and res.stdout.startswith("ok:")
+
+
+def test_export_video(collected, tmp_path):
+    import imageio.v3 as iio
+
+    out = tmp_path / "ep.gif"
+    res = _tool("export-video", "--root", str(collected), "--episode", "1", "--output", str(out))
+    assert res.returncode == 0, res.stderr[-2000:]
+    frames = iio.imread(out)
+    assert frames.shape[0] == 8 and frames.shape[1] >= 240 and frames.std() > 5
+    res = _tool("export-video", "--root", str(collected), "--episode", "99", "--output", str(out))
+    assert res.returncode == 2 and "episode 99 does not exist" in res.stderr
+
+
+def _last_line(res):
+    return res.stderr.strip().splitlines()[-1]
+
+
+def test_validate_errors_are_one_clear_line(collected, tmp_path):
+    res = _tool("validate", "--root", str(tmp_path / "nothing"))
+    assert res.returncode == 2 and "is not a LeRobotDataset" in _last_line(res)
+
+    no_table = _copy(collected, tmp_path / "no_table")
+    (no_table / TASK_TABLE_FILE).unlink()
+    res = _tool("validate", "--root", str(no_table))
+    assert res.returncode == 2 and "ariel_tasks.json is missing" in _last_line(res)
+
+    partial = _copy(collected, tmp_path / "partial")
+    table = json.loads((partial / TASK_TABLE_FILE).read_text())
+    table.pop("take the cube out of the box")
+    (partial / TASK_TABLE_FILE).write_text(json.dumps(table))
+    res = _tool("validate", "--root", str(partial))
+    assert res.returncode == 2 and "are not in meta/ariel_tasks.json" in _last_line(res)
+    # validation reads only: the files it was given are as they were
+    assert json.loads((partial / TASK_TABLE_FILE).read_text()) == table
+
+
+def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    feats = {
+        "observation.environment_state": {"dtype": "float32", "shape": (4,), "names": None},
+        "action": {"dtype": "float32", "shape": (7,), "names": None},
+    }
+    if with_reward:
+        feats["next.reward"] = {"dtype": "float32", "shape": (1,), "names": None}
+        feats["next.done"] = {"dtype": "bool", "shape": (1,), "names": None}
+    ds = LeRobotDataset.create(repo_id="local/made", fps=10, features=feats, root=root, use_videos=False)
+    for t in range(3):
+        frame = {
+            "observation.environment_state": np.zeros(4, np.float32),
+            "action": np.zeros(7, np.float32),
+            "task": "put the duck in the bowl",
+        }
+        if with_reward:
+            frame["next.reward"] = np.array([reward_value if t == 2 else 0.0], np.float32)
+            frame["next.done"] = np.array([t == 2])
+        ds.add_frame(frame)
+    ds.save_episode()
+    ds.finalize()
+    from lerobot_ariel.dataset_schema import write_task_table
+    from lerobot_ariel.tasks import default_registry
+
+    write_task_table(root, default_registry(), ["duck_in_bowl"])
+
+
+def test_dataset_without_rewards_is_refused(tmp_path):
+    root = tmp_path / "demos"
+    _write_dataset(root, with_reward=False)
+    res = _tool("validate", "--root", str(root))
+    assert res.returncode == 2
+    assert "no 'next.reward' feature; label rewards first" in _last_line(res)
+
+
+def test_dense_rewards_are_refused(tmp_path):
+    root = tmp_path / "dense"
+    _write_dataset(root, with_reward=True, reward_value=0.5)
+    res = _tool("validate", "--root", str(root))
+    assert res.returncode == 2 and "must be sparse 0/1, found [0.5]" in _last_line(res)
+    good = tmp_path / "good"
+    _write_dataset(good, with_reward=True)
+    assert _tool("validate", "--root", str(good)).returncode == 0
