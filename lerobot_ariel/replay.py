@@ -1,0 +1,120 @@
+"""An in-memory, per-task transition store loaded from a LeRobotDataset.
+
+Images stay uint8 (HxWx3) and the next observation of frame ``i`` is frame ``i + 1`` of the same
+episode, so nothing is duplicated: a 48x48 transition takes ~7.1 kB (1M transitions: ~6.6 GiB).
+The last frame of an episode has no stored successor (LeRobot keeps observations before each
+action), so it is not sampled as a transition.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .dataset_schema import DONE, REWARD
+
+NUMERIC = ("observation.state", "observation.environment_state", "action")
+
+
+@dataclass
+class TransitionStore:
+    images: dict[str, np.ndarray]  # camera key -> (N, H, W, 3) uint8
+    numeric: dict[str, np.ndarray]  # observation.state, observation.environment_state, action -> (N, D) float32
+    reward: np.ndarray  # (N,) float32
+    done: np.ndarray  # (N,) bool
+    task_index: np.ndarray  # (N,) int16
+    has_next: np.ndarray  # (N,) bool: frame i + 1 is the same episode's next observation
+    tasks: list[str]
+
+    def __len__(self) -> int:
+        return len(self.reward)
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [*self.images.values(), *self.numeric.values(), self.reward, self.done, self.task_index, self.has_next]
+        return int(sum(a.nbytes for a in arrays))
+
+    def task_indices(self, task: str | int) -> np.ndarray:
+        """Indices of the sampleable transitions of one task (by string or index)."""
+        t = self.tasks.index(task) if isinstance(task, str) else int(task)
+        if not hasattr(self, "_per_task"):
+            self._per_task = {i: np.flatnonzero((self.task_index == i) & self.has_next) for i in range(len(self.tasks))}
+        return self._per_task[t]
+
+    def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """(s, a, r, s', done) for transition indices ``idx``; observations keep their dataset keys."""
+        nxt = idx + 1
+        batch = {k: v[idx] for k, v in self.images.items()}
+        batch.update({f"next.{k}": v[nxt] for k, v in self.images.items()})
+        for k, v in self.numeric.items():
+            batch[k] = v[idx]
+            if k != "action":
+                batch[f"next.{k}"] = v[nxt]
+        batch[REWARD] = self.reward[idx]
+        batch[DONE] = self.done[idx]
+        batch["task_index"] = self.task_index[idx]
+        return batch
+
+    def sample(self, batch_size: int, rng: np.random.Generator, tasks: list[str] | None = None) -> dict:
+        """Uniform over the transitions of ``tasks`` (all tasks when None)."""
+        pools = [self.task_indices(t) for t in (tasks or self.tasks)]
+        pool = np.concatenate(pools)
+        if len(pool) == 0:
+            raise ValueError(f"no transitions for tasks {tasks}")
+        return self.gather(pool[rng.integers(0, len(pool), batch_size)])
+
+    def sample_meta_batch(self, num_tasks: int, per_task: int, rng: np.random.Generator) -> dict:
+        """The original's meta batch: ``num_tasks`` task ids with replacement, ``per_task`` samples each."""
+        chosen = rng.integers(0, len(self.tasks), num_tasks)
+        idx = []
+        for t in chosen:
+            pool = self.task_indices(int(t))
+            idx.append(pool[rng.integers(0, len(pool), per_task)])
+        return self.gather(np.concatenate(idx))
+
+
+def _decode(column) -> np.ndarray:
+    """PNG/JPEG bytes (an arrow struct column of {bytes, path}) -> (N, H, W, 3) uint8 RGB."""
+    blobs = column.combine_chunks().field("bytes").to_pylist()
+    first = cv2.imdecode(np.frombuffer(blobs[0], np.uint8), cv2.IMREAD_COLOR)
+    out = np.empty((len(blobs), *first.shape), dtype=np.uint8)
+    for i, b in enumerate(blobs):
+        cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB, dst=out[i])
+    return out
+
+
+def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> TransitionStore:
+    """Open the dataset with LeRobot, then bring its columns into memory in bulk."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset(repo_id, root=root)
+    feats = ds.meta.features
+    for key in (REWARD, DONE):
+        if key not in feats:
+            raise ValueError(f"{root}: no '{key}' feature; the transition store needs rewards and done flags")
+    cams = [k for k, v in feats.items() if k.startswith("observation.images.")]
+    if any(feats[k]["dtype"] == "video" for k in cams):
+        raise ValueError(f"{root}: video features are not supported by the in-memory store yet; collect with images")
+    table = ds.hf_dataset.data  # arrow table behind LeRobot's dataset, in index order
+    order = np.argsort(np.asarray(table.column("index")))
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.take(order)
+    episode = np.asarray(table.column("episode_index"))
+    numeric = {
+        k: np.asarray(table.column(k).combine_chunks().flatten(), dtype=np.float32).reshape(len(episode), -1)
+        for k in NUMERIC
+        if k in feats
+    }
+    store = TransitionStore(
+        images={k: _decode(table.column(k)) for k in cams},
+        numeric=numeric,
+        reward=np.asarray(table.column(REWARD), dtype=np.float32).reshape(-1),
+        done=np.asarray(table.column(DONE)).reshape(-1).astype(bool),
+        task_index=np.asarray(table.column("task_index")).astype(np.int16),
+        has_next=np.r_[episode[1:] == episode[:-1], False],
+        tasks=list(ds.meta.tasks.index),
+    )
+    return store
