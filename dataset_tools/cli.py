@@ -28,6 +28,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", type=int, default=0)
     p.add_argument("--camera", default=None)
     p.add_argument("--output", type=Path, required=True)
+    p = sub.add_parser("convert-roboverse", help="the paper's original .npy trajectories to a LeRobotDataset")
+    p.add_argument("--input", type=Path, required=True)
+    p.add_argument("--root", type=Path, required=True, help="output dataset directory (must not exist)")
+    p.add_argument("--repo-id", default="local/roboverse")
+    p.add_argument("--task-map", required=True, help="TASK_IDX=task,... (registry task, or 'string:forward')")
+    p.add_argument("--fps", type=int, default=24)
     return ap
 
 
@@ -38,6 +44,12 @@ def main(argv: list[str] | None = None) -> int:
     from .inspect import load, summary_table, validate
 
     try:
+        if args.command == "convert-roboverse":
+            from .roboverse import convert_roboverse, parse_task_map
+
+            n = convert_roboverse(args.input, args.root, parse_task_map(args.task_map), args.repo_id, args.fps)
+            print(f"converted {n} trajectories from {args.input} into {args.root}")
+            return 0
         ds = load(args.root, args.repo_id)
         if args.command == "export-video":
             if args.output.suffix not in (".mp4", ".gif"):
