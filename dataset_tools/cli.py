@@ -12,6 +12,8 @@ import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .inspect import DatasetError
 
 
@@ -34,6 +36,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repo-id", default="local/roboverse")
     p.add_argument("--task-map", required=True, help="TASK_IDX=task,... (registry task, or 'string:forward')")
     p.add_argument("--fps", type=int, default=24)
+    p = sub.add_parser("label-rewards", help="next.reward/next.done from one success label per episode")
+    p.add_argument("--root", type=Path, required=True, help="recorded dataset without rewards (only read)")
+    p.add_argument("--repo-id", default="local/dataset")
+    p.add_argument("--output", type=Path, required=True, help="labelled dataset directory (must not exist)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--labels", type=Path, help="JSON {episode: 0/1} or lines 'EPISODE LABEL'")
+    src.add_argument("--interactive", action="store_true", help="ask for each episode")
+    p.add_argument("--direction", action="append", default=[], help="'TASK=forward|backward' for non-registry tasks")
     return ap
 
 
@@ -51,6 +61,27 @@ def main(argv: list[str] | None = None) -> int:
             print(f"converted {n} trajectories from {args.input} into {args.root}")
             return 0
         ds = load(args.root, args.repo_id)
+        if args.command == "label-rewards":
+            from .label_rewards import ask_labels, label_rewards, read_labels
+
+            directions = {}
+            for item in args.direction:
+                task, _, direction = item.rpartition("=")
+                if direction not in ("forward", "backward") or not task:
+                    raise DatasetError(f"--direction {item!r} must look like 'TASK=forward' or 'TASK=backward'")
+                directions[task] = direction
+            if args.interactive:
+                hf = ds.hf_dataset.with_format("numpy")
+                ep, ti = np.asarray(hf["episode_index"]), np.asarray(hf["task_index"])
+                tasks = list(ds.meta.tasks.index)
+                eps = [(int(e), tasks[int(ti[ep == e][0])], int(np.sum(ep == e))) for e in np.unique(ep)]
+                labels = ask_labels(eps)
+            else:
+                labels = read_labels(args.labels)
+            label_rewards(ds, args.output, labels, directions, args.repo_id)
+            n = sum(labels.values())
+            print(f"labelled {len(labels)} episodes ({n} successes) into {args.output}")
+            return 0
         if args.command == "export-video":
             if args.output.suffix not in (".mp4", ".gif"):
                 raise DatasetError(f"--output must end in .mp4 or .gif, got {args.output}")

@@ -1,0 +1,112 @@
+"""Sparse rewards for recorded demos (e.g. from ``lerobot-record``, which writes none).
+
+The paper's "reward query": one success label per episode, asked at the end of each trajectory.
+A successful episode gets ``next.reward = 1`` on its last frame; every episode gets
+``next.done = True`` on its last frame. The result is a new dataset (the source is only read),
+with stats recomputed and the task table written.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
+from lerobot_ariel.tasks import TaskError, default_registry
+
+from .inspect import DatasetError
+
+
+def read_labels(path: Path) -> dict[int, bool]:
+    """``{"0": 1, "3": 0}`` JSON, or text lines ``EPISODE LABEL`` with LABEL in 1/0/yes/no/success/failure."""
+    if not path.exists():
+        raise DatasetError(f"labels file {path} does not exist")
+    text = path.read_text()
+    truth = {"1": True, "0": False, "yes": True, "no": False, "y": True, "n": False, "success": True,
+             "failure": False, "true": True, "false": False}  # fmt: skip
+    try:
+        raw = json.loads(text)
+        items = list(raw.items())
+    except json.JSONDecodeError:
+        items = [line.split() for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    out = {}
+    for item in items:
+        if len(item) != 2:
+            raise DatasetError(f"labels file {path}: cannot read {' '.join(map(str, item))!r}; use 'EPISODE LABEL'")
+        ep, label = item
+        key = str(label).strip().lower()
+        if key not in truth:
+            raise DatasetError(f"labels file {path}: label {label!r} of episode {ep} is not one of 1/0/yes/no")
+        try:
+            out[int(ep)] = truth[key]
+        except ValueError as e:
+            raise DatasetError(f"labels file {path}: {ep!r} is not an episode index") from e
+    return out
+
+
+def ask_labels(episodes: list[tuple[int, str, int]], ask: Callable[[str], str] = input) -> dict[int, bool]:
+    """Ask a person, episode by episode (the reward query)."""
+    out = {}
+    for ep, task, n in episodes:
+        while True:
+            answer = ask(f"episode {ep} ({task!r}, {n} frames): success? [y/n] ").strip().lower()
+            if answer in ("y", "yes", "1", "n", "no", "0"):
+                out[ep] = answer in ("y", "yes", "1")
+                break
+    return out
+
+
+def task_table(tasks: list[str], directions: dict[str, str]) -> dict[str, dict]:
+    registry = default_registry()
+    table, unknown = {}, []
+    for task in tasks:
+        if task in directions:
+            table[task] = {"name": task, "direction": directions[task], "object": None, "container": None,
+                           "reverse": None, "split": "external"}  # fmt: skip
+            continue
+        try:
+            t = registry.get(task)
+            table[task] = registry.to_dict()[t.description]
+        except TaskError:
+            unknown.append(task)
+    if unknown:
+        raise DatasetError(f"tasks {unknown} are not registry tasks; give their direction: --direction 'TASK=forward'")
+    return table
+
+
+def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[str, str], repo_id: str):
+    from lerobot.datasets.dataset_tools import add_features, recompute_stats
+
+    if REWARD in ds.meta.features or DONE in ds.meta.features:
+        raise DatasetError(f"{ds.root} already has {REWARD}/{DONE}; nothing to label")
+    if output.exists():
+        raise DatasetError(f"{output} already exists; choose another --output or remove it")
+    missing = sorted(set(range(ds.num_episodes)) - set(labels))
+    if missing:
+        raise DatasetError(f"no label for episode(s) {missing[:10]}{' ...' if len(missing) > 10 else ''}")
+    extra = sorted(set(labels) - set(range(ds.num_episodes)))
+    if extra:
+        raise DatasetError(
+            f"labels for episode(s) {extra[:10]} that the dataset does not have (0..{ds.num_episodes - 1})"
+        )
+    table = task_table(list(ds.meta.tasks.index), directions)
+    episode = np.asarray(ds.hf_dataset.with_format("numpy")["episode_index"]).reshape(-1)
+    last = np.r_[episode[1:] != episode[:-1], True]
+    reward = np.zeros((len(episode), 1), dtype=np.float32)
+    reward[last, 0] = [float(labels[int(e)]) for e in episode[last]]
+    done = last.reshape(-1, 1)
+    new = add_features(
+        ds,
+        {
+            REWARD: (reward, {"dtype": "float32", "shape": (1,), "names": None}),
+            DONE: (done, {"dtype": "bool", "shape": (1,), "names": None}),
+        },
+        output_dir=output,
+        repo_id=repo_id,
+    )
+    recompute_stats(new)
+    (output / TASK_TABLE_FILE).write_text(json.dumps(table, indent=2, sort_keys=True))
+    return new

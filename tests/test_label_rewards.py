@@ -1,0 +1,92 @@
+"""label-rewards: recorded demos without rewards get sparse rewards from per-episode labels."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+
+def _tool(*args, stdin=None):
+    exe = str(Path(sys.executable).with_name("ariel-dataset"))
+    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600, input=stdin)
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    """A dataset shaped like lerobot-record's output: observations and actions, no rewards."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = tmp_path_factory.mktemp("demos") / "demos"
+    feats = {
+        "observation.images.top": {"dtype": "image", "shape": (48, 48, 3), "names": ["height", "width", "channels"]},
+        "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
+        "action": {"dtype": "float32", "shape": (7,), "names": None},
+    }
+    ds = LeRobotDataset.create(repo_id="local/demos", fps=24, features=feats, root=root, use_videos=False)
+    rng = np.random.default_rng(0)
+    for ep, task in enumerate(["put the duck in the bowl", "put the duck in the bowl", "put the cup on the saucer"]):
+        for _ in range(4 + ep):
+            ds.add_frame(
+                {
+                    "observation.images.top": rng.integers(0, 255, (48, 48, 3), dtype=np.uint8),
+                    "observation.state": rng.normal(size=16).astype(np.float32),
+                    "action": rng.uniform(-1, 1, 7).astype(np.float32),
+                    "task": task,
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    return root
+
+
+def test_labels_from_a_file(demos, tmp_path):
+    labels = tmp_path / "labels.json"
+    labels.write_text(json.dumps({"0": 1, "1": 0, "2": 1}))
+    out = tmp_path / "labelled"
+    before = sorted(p.relative_to(demos) for p in demos.rglob("*"))
+    res = _tool("label-rewards", "--root", str(demos), "--output", str(out), "--labels", str(labels),
+                "--direction", "put the cup on the saucer=forward", "--repo-id", "local/demos")  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "labelled 3 episodes (2 successes)" in res.stdout
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/demos", root=out)
+    hf = ds.hf_dataset.with_format("numpy")
+    reward = np.asarray(hf["next.reward"]).reshape(-1)
+    done = np.asarray(hf["next.done"]).reshape(-1)
+    # episodes of 4, 5, 6 frames: success 1, 0, 1 on the last frame only
+    np.testing.assert_array_equal(np.nonzero(done)[0], [3, 8, 14])
+    np.testing.assert_array_equal(np.nonzero(reward)[0], [3, 14])
+    assert "next.reward" in ds.meta.stats and "next.done" in ds.meta.stats
+    assert _tool("validate", "--root", str(out)).returncode == 0
+    table = json.loads((out / "meta" / "ariel_tasks.json").read_text())
+    assert table["put the cup on the saucer"]["direction"] == "forward"
+    assert table["put the duck in the bowl"]["reverse"] == "take the duck out of the bowl"
+    assert sorted(p.relative_to(demos) for p in demos.rglob("*")) == before  # the source is only read
+
+
+def test_interactive_reward_query(demos, tmp_path):
+    out = tmp_path / "asked"
+    res = _tool("label-rewards", "--root", str(demos), "--output", str(out), "--interactive",
+                "--direction", "put the cup on the saucer=forward", stdin="y\nmaybe\nn\nyes\n")  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.count("success? [y/n]") == 4  # 'maybe' is asked again
+    assert "labelled 3 episodes (2 successes)" in res.stdout
+
+
+def test_label_errors(demos, tmp_path):
+    labels = tmp_path / "labels.txt"
+    labels.write_text("0 yes\n1 no\n")
+    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels),
+                "--direction", "put the cup on the saucer=forward")  # fmt: skip
+    assert res.returncode == 2 and "no label for episode(s) [2]" in res.stderr
+    labels.write_text("0 yes\n1 no\n2 yes\n")
+    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels))
+    assert res.returncode == 2 and "give their direction" in res.stderr
+    labels.write_text("0 perhaps\n")
+    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels))
+    assert res.returncode == 2 and "is not one of 1/0/yes/no" in res.stderr
+    assert not (tmp_path / "o").exists()
