@@ -44,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--labels", type=Path, help="JSON {episode: 0/1} or lines 'EPISODE LABEL'")
     src.add_argument("--interactive", action="store_true", help="ask for each episode")
     p.add_argument("--direction", action="append", default=[], help="'TASK=forward|backward' for non-registry tasks")
+    p = sub.add_parser("merge", help="prior data plus demos into one dataset")
+    p.add_argument("--root", type=Path, action="append", required=True, help="a dataset to merge (repeat)")
+    p.add_argument("--output", type=Path, required=True, help="merged dataset directory (must not exist)")
+    p.add_argument("--repo-id", default="local/merged")
+    p.add_argument("--drop-unshared", action="store_true", help="drop features that not every dataset has")
     return ap
 
 
@@ -59,6 +64,12 @@ def main(argv: list[str] | None = None) -> int:
 
             n = convert_roboverse(args.input, args.root, parse_task_map(args.task_map), args.repo_id, args.fps)
             print(f"converted {n} trajectories from {args.input} into {args.root}")
+            return 0
+        if args.command == "merge":
+            from .merge import merge
+
+            n = merge(args.root, args.output, args.repo_id, args.drop_unshared)
+            print(f"merged {len(args.root)} datasets into {args.output}: {n} episodes")
             return 0
         ds = load(args.root, args.repo_id)
         if args.command == "label-rewards":
