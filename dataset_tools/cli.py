@@ -44,6 +44,12 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--labels", type=Path, help="JSON {episode: 0/1} or lines 'EPISODE LABEL'")
     src.add_argument("--interactive", action="store_true", help="ask for each episode")
     p.add_argument("--direction", action="append", default=[], help="'TASK=forward|backward' for non-registry tasks")
+    p = sub.add_parser("convert-minari", help="a (local) Minari dataset to a LeRobotDataset")
+    p.add_argument("--dataset-id", required=True, help="Minari dataset id, e.g. ariel/duck-v0")
+    p.add_argument("--root", type=Path, required=True, help="output dataset directory (must not exist)")
+    p.add_argument("--repo-id", default="local/minari")
+    p.add_argument("--task", required=True, help="registry task, or 'task string:forward|backward'")
+    p.add_argument("--fps", type=int, default=24)
     p = sub.add_parser("merge", help="prior data plus demos into one dataset")
     p.add_argument("--root", type=Path, action="append", required=True, help="a dataset to merge (repeat)")
     p.add_argument("--output", type=Path, required=True, help="merged dataset directory (must not exist)")
@@ -64,6 +70,12 @@ def main(argv: list[str] | None = None) -> int:
 
             n = convert_roboverse(args.input, args.root, parse_task_map(args.task_map), args.repo_id, args.fps)
             print(f"converted {n} trajectories from {args.input} into {args.root}")
+            return 0
+        if args.command == "convert-minari":
+            from .minari_convert import convert_minari
+
+            n = convert_minari(args.dataset_id, args.root, args.task, args.repo_id, args.fps)
+            print(f"converted {n} Minari episodes of {args.dataset_id} into {args.root}")
             return 0
         if args.command == "merge":
             from .merge import merge

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
-from lerobot_ariel.tasks import TaskError, default_registry
 
 from .inspect import DatasetError
+from .task_rows import task_row
 
 
 def read_labels(path: Path) -> dict[int, bool]:
@@ -60,17 +60,11 @@ def ask_labels(episodes: list[tuple[int, str, int]], ask: Callable[[str], str] =
 
 
 def task_table(tasks: list[str], directions: dict[str, str]) -> dict[str, dict]:
-    registry = default_registry()
     table, unknown = {}, []
     for task in tasks:
-        if task in directions:
-            table[task] = {"name": task, "direction": directions[task], "object": None, "container": None,
-                           "reverse": None, "split": "external"}  # fmt: skip
-            continue
         try:
-            t = registry.get(task)
-            table[task] = registry.to_dict()[t.description]
-        except TaskError:
+            table[task] = task_row(task, directions.get(task))[1]
+        except DatasetError:
             unknown.append(task)
     if unknown:
         raise DatasetError(f"tasks {unknown} are not registry tasks; give their direction: --direction 'TASK=forward'")

@@ -14,20 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
-from lerobot_ariel.tasks import TaskError, default_registry
 
 from .inspect import DatasetError
+from .task_rows import task_row
 
 REQUIRED = ("observations", "actions", "rewards", "terminals", "env_infos")
 
 
 def parse_task_map(text: str) -> dict[int, dict]:
-    """``"0=duck_in_bowl,1=take the duck out of the bowl"`` or ``"2=put the cup on the saucer:forward"``.
-
-    Registry tasks (by name or description) bring their direction and reverse task; other strings
-    need ``:forward`` or ``:backward``.
-    """
-    registry = default_registry()
+    """``"0=duck_in_bowl,1=take the duck out of the bowl"`` or ``"2=put the cup on the saucer:forward"``."""
     out: dict[int, dict] = {}
     for item in filter(None, (p.strip() for p in text.split(","))):
         if "=" not in item:
@@ -37,20 +32,8 @@ def parse_task_map(text: str) -> dict[int, dict]:
             key = int(idx)
         except ValueError as e:
             raise DatasetError(f"--task-map entry {item!r}: {idx!r} is not an integer task_idx") from e
-        direction = None
-        if name.endswith((":forward", ":backward")):
-            name, direction = name.rsplit(":", 1)
-        try:
-            task = registry.get(name)
-            row = {"description": task.description, **registry.to_dict()[task.description]}
-        except TaskError:
-            if direction is None:
-                raise DatasetError(
-                    f"--task-map: {name!r} is not a registry task; append ':forward' or ':backward'"
-                ) from None
-            row = {"description": name, "name": name, "direction": direction, "object": None, "container": None,
-                   "reverse": None, "split": "external"}  # fmt: skip
-        out[key] = row
+        description, row = task_row(name)
+        out[key] = {"description": description, **row}
     if not out:
         raise DatasetError("--task-map is empty")
     return out

@@ -1,0 +1,28 @@
+"""Task-table rows for task strings, from the registry or from a given direction."""
+
+from __future__ import annotations
+
+from lerobot_ariel.tasks import TaskError, default_registry
+
+from .inspect import DatasetError
+
+
+def task_row(spec: str, direction: str | None = None) -> tuple[str, dict]:
+    """(task string, table row) for a registry task (name or description) or ``"string:forward"``.
+
+    A registry task brings its direction, object, container and reverse task; any other string needs a
+    direction, given as ``direction`` or as a ``:forward`` / ``:backward`` suffix.
+    """
+    if spec.endswith((":forward", ":backward")):
+        spec, direction = spec.rsplit(":", 1)
+    registry = default_registry()
+    try:
+        task = registry.get(spec)
+    except TaskError:
+        if direction is None:
+            raise DatasetError(f"{spec!r} is not a registry task; append ':forward' or ':backward'") from None
+        if direction not in ("forward", "backward"):
+            raise DatasetError(f"direction of {spec!r} must be 'forward' or 'backward', got {direction!r}") from None
+        return spec, {"name": spec, "direction": direction, "object": None, "container": None, "reverse": None,
+                      "split": "external"}  # fmt: skip
+    return task.description, registry.to_dict()[task.description]
