@@ -50,6 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repo-id", default="local/minari")
     p.add_argument("--task", required=True, help="registry task, or 'task string:forward|backward'")
     p.add_argument("--fps", type=int, default=24)
+    p = sub.add_parser("push", help="to the Hugging Face Hub, with a dataset card listing tasks and directions")
+    p.add_argument("--root", type=Path, required=True)
+    p.add_argument("--repo-id", required=True, help="Hub dataset id, user_or_org/name")
+    p.add_argument("--private", action="store_true")
+    p.add_argument("--license", default="apache-2.0")
+    p.add_argument("--branch", default=None)
     p = sub.add_parser("merge", help="prior data plus demos into one dataset")
     p.add_argument("--root", type=Path, action="append", required=True, help="a dataset to merge (repeat)")
     p.add_argument("--output", type=Path, required=True, help="merged dataset directory (must not exist)")
@@ -76,6 +82,12 @@ def main(argv: list[str] | None = None) -> int:
 
             n = convert_minari(args.dataset_id, args.root, args.task, args.repo_id, args.fps)
             print(f"converted {n} Minari episodes of {args.dataset_id} into {args.root}")
+            return 0
+        if args.command == "push":
+            from .push import push
+
+            push(args.root, args.repo_id, args.private, args.license, args.branch)
+            print(f"pushed {args.root} to https://huggingface.co/datasets/{args.repo_id}")
             return 0
         if args.command == "merge":
             from .merge import merge

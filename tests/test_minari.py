@@ -37,14 +37,27 @@ def _make_minari(dataset_id: str, steps=(5, 3)):
         for t in range(n):
             a = env.action_space.sample()
             o, r, te, tr, _ = env.step(a)
-            obs.append(o), acts.append(a), rews.append(float(t == n - 1)), terms.append(t == n - 1), truncs.append(False)
+            (
+                obs.append(o),
+                acts.append(a),
+                rews.append(float(t == n - 1)),
+                terms.append(t == n - 1),
+                truncs.append(False),
+            )
 
         def stack(xs):
             return {k: stack([x[k] for x in xs]) for k in xs[0]} if isinstance(xs[0], dict) else np.stack(xs)
 
         episodes.append(
-            EpisodeBuffer(id=ep, observations=stack(obs), actions=np.stack(acts), rewards=rews, terminations=terms,
-                          truncations=truncs, infos={})  # fmt: skip
+            EpisodeBuffer(
+                id=ep,
+                observations=stack(obs),
+                actions=np.stack(acts),
+                rewards=rews,
+                terminations=terms,
+                truncations=truncs,
+                infos={},
+            )  # fmt: skip
         )
     minari.create_dataset_from_buffers(
         dataset_id=dataset_id, buffer=episodes, env=env, algorithm_name="random", author="tests",
