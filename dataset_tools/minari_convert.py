@@ -8,16 +8,15 @@ each episode (terminated or truncated), as in the rest of ARIEL's data.
 
 from __future__ import annotations
 
-import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
+from lerobot_ariel.dataset_schema import DONE, REWARD
 
 from .inspect import DatasetError
 from .task_rows import task_row
+from .writing import new_dataset
 
 TERMINATED = "next.terminated"
 KNOWN = {"agent_pos": "observation.state", "environment_state": "observation.environment_state"}
@@ -51,8 +50,6 @@ def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: in
         import minari
     except ImportError as e:
         raise DatasetError("Minari is not installed: pip install minari") from e
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     if root.exists():
         raise DatasetError(f"{root} already exists; choose another --root or remove it")
     description, row = task_row(task)
@@ -83,9 +80,7 @@ def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: in
         feats[k] = {"dtype": "float32", "shape": (1,), "names": None}
     for k in (DONE, TERMINATED):
         feats[k] = {"dtype": "bool", "shape": (1,), "names": None}
-    ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=feats, root=root, use_videos=False,
-                               image_writer_threads=4)  # fmt: skip
-    try:
+    with new_dataset(root, repo_id, fps, feats, {description: row}) as ds:
         for ep in episodes:
             obs = _flatten(ep.observations)
             n = len(ep.actions)
@@ -111,10 +106,4 @@ def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: in
                 )
                 ds.add_frame(frame)
             ds.save_episode()
-        ds.finalize()
-    except BaseException:
-        ds.finalize()
-        shutil.rmtree(root, ignore_errors=True)  # only what this call created
-        raise
-    (root / TASK_TABLE_FILE).write_text(json.dumps({description: row}, indent=2, sort_keys=True))
     return len(episodes)

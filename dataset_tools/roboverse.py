@@ -8,15 +8,15 @@ becomes one episode; ``--task-map`` names the task of each ``task_idx``.
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
+from lerobot_ariel.dataset_schema import DONE, REWARD
 
 from .inspect import DatasetError
 from .task_rows import task_row
+from .writing import new_dataset
 
 REQUIRED = ("observations", "actions", "rewards", "terminals", "env_infos")
 
@@ -75,10 +75,6 @@ def _image(obs: dict, where: str) -> np.ndarray:
 
 def convert_roboverse(path: Path, root: Path, task_map: dict[int, dict], repo_id: str, fps: int = 24) -> int:
     """Write the dataset at ``root`` (must not exist); returns the number of episodes."""
-    import json
-
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     if root.exists():
         raise DatasetError(f"{root} already exists; choose another --root or remove it")
     trajs = _load(path)
@@ -110,9 +106,8 @@ def convert_roboverse(path: Path, root: Path, task_map: dict[int, dict], repo_id
     }
     if state_dim:
         feats["observation.state"] = {"dtype": "float32", "shape": (state_dim,), "names": None}
-    ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=feats, root=root, use_videos=False,
-                               image_writer_threads=4)  # fmt: skip
-    try:
+    table = {row["description"]: {k: v for k, v in row.items() if k != "description"} for row in task_map.values()}
+    with new_dataset(root, repo_id, fps, feats, table) as ds:
         for i, t in enumerate(trajs):
             n = len(t["actions"])
             actions = np.asarray(t["actions"], dtype=np.float32).reshape(n, -1)
@@ -132,11 +127,4 @@ def convert_roboverse(path: Path, root: Path, task_map: dict[int, dict], repo_id
                     frame["observation.state"] = np.asarray(obs["state"], dtype=np.float32).reshape(-1)
                 ds.add_frame(frame)
             ds.save_episode()
-        ds.finalize()
-    except BaseException:
-        ds.finalize()
-        shutil.rmtree(root, ignore_errors=True)  # only what this call created
-        raise
-    table = {row["description"]: {k: v for k, v in row.items() if k != "description"} for row in task_map.values()}
-    (root / TASK_TABLE_FILE).write_text(json.dumps(table, indent=2, sort_keys=True))
     return len(trajs)
