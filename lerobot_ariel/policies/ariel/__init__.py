@@ -1,0 +1,1 @@
+"""The ``ariel`` policy: task-conditioned AWAC (work in progress: the loss terms)."""
