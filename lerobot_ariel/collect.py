@@ -168,17 +168,35 @@ def _collect_into(dataset, cfg: CollectionConfig, pairs: list[str], progress) ->
     return report
 
 
-def _worker(args) -> dict:
+def _worker(args) -> CollectionReport:
     cfg, pairs, shard_root, worker_id, queue = args
     import datasets
 
     datasets.disable_progress_bars()  # one progress bar, the parent's
     dataset = _create_dataset(f"{cfg.repo_id}-shard{worker_id}", shard_root, cfg)
-    report = _collect_into(dataset, cfg, pairs, queue.put)
-    return {k: asdict(v) for k, v in report.per_task.items()} | {
-        "__frames__": report.frames,
-        "__resets__": report.external_resets,
-    }
+    return _collect_into(dataset, cfg, pairs, queue.put)
+
+
+def _collect_parallel(cfg: CollectionConfig, workers: int, shards_dir: Path, bar) -> CollectionReport:
+    """Tasks split over spawned workers, one shard dataset each, merged into ``cfg.root``."""
+    ctx = mp.get_context("spawn")
+    queue = ctx.Manager().Queue()
+    shard_roots = [shards_dir / f"worker{w}" for w in range(workers)]
+    jobs = [(cfg, cfg.tasks[w::workers], shard_roots[w], w, queue) for w in range(workers)]
+    report = CollectionReport()
+    with ctx.Pool(workers) as pool:
+        result = pool.map_async(_worker, jobs)
+        while not result.ready():
+            result.wait(0.2)
+            while not queue.empty():
+                bar.update(queue.get())
+        for part in result.get():
+            report.merge(part)
+    while not queue.empty():
+        bar.update(queue.get())
+    _merge_shards(cfg, shard_roots)
+    shutil.rmtree(shards_dir)
+    return report
 
 
 def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionReport:
@@ -194,32 +212,11 @@ def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionRepo
     if shards_dir.exists():
         raise FileExistsError(f"{shards_dir} is left from an interrupted run; remove it first")
     total = 2 * cfg.trajectories_per_task * len(cfg.tasks)
-    report = CollectionReport()
     bar = tqdm(total=total, desc="trajectories", unit="traj", disable=not show_progress)
-    ctx = mp.get_context("spawn")
-    queue = ctx.Manager().Queue() if workers > 1 else None
-    assignments = [cfg.tasks[w::workers] for w in range(workers)]
-    shard_roots = [shards_dir / f"worker{w}" for w in range(workers)] if workers > 1 else [cfg.root]
     if workers == 1:
         report = _collect_into(_create_dataset(cfg.repo_id, cfg.root, cfg), cfg, cfg.tasks, bar.update)
     else:
-        with ctx.Pool(workers) as pool:
-            result = pool.map_async(_worker, [(cfg, assignments[w], shard_roots[w], w, queue) for w in range(workers)])
-            while not result.ready():
-                while not queue.empty():
-                    bar.update(queue.get())
-                result.wait(0.2)
-            while not queue.empty():
-                bar.update(queue.get())
-            for shard in result.get():
-                part = CollectionReport(
-                    per_task={k: TaskStats(**v) for k, v in shard.items() if not k.startswith("__")},
-                    frames=shard["__frames__"],
-                    external_resets=shard["__resets__"],
-                )
-                report.merge(part)
-        _merge_shards(cfg, shard_roots)
-        shutil.rmtree(shards_dir)
+        report = _collect_parallel(cfg, workers, shards_dir, bar)
     bar.close()
     write_task_table(cfg.root, default_registry(), cfg.tasks)
     report.seconds = time.perf_counter() - start

@@ -8,7 +8,7 @@ action), so it is not sampled as a transition.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
@@ -28,6 +28,10 @@ class TransitionStore:
     task_index: np.ndarray  # (N,) int16
     has_next: np.ndarray  # (N,) bool: frame i + 1 is the same episode's next observation
     tasks: list[str]
+    _per_task: list[np.ndarray] = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self._per_task = [np.flatnonzero((self.task_index == i) & self.has_next) for i in range(len(self.tasks))]
 
     def __len__(self) -> int:
         return len(self.reward)
@@ -40,8 +44,6 @@ class TransitionStore:
     def task_indices(self, task: str | int) -> np.ndarray:
         """Indices of the sampleable transitions of one task (by string or index)."""
         t = self.tasks.index(task) if isinstance(task, str) else int(task)
-        if not hasattr(self, "_per_task"):
-            self._per_task = {i: np.flatnonzero((self.task_index == i) & self.has_next) for i in range(len(self.tasks))}
         return self._per_task[t]
 
     def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:

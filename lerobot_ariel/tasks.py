@@ -6,7 +6,7 @@ stored with every dataset, so that a consumer can tell forward from backward tas
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -16,6 +16,7 @@ import yaml
 
 Direction = Literal["forward", "backward"]
 SPLITS = ("train", "test")
+NUM_DISTRACTORS = 2
 
 
 class TaskError(ValueError):
@@ -46,13 +47,6 @@ class ContainerSpec:
     split: str
     radius: float = 0.0
     half_extents: tuple[float, float] = (0.0, 0.0)
-
-    @property
-    def footprint_radius(self) -> float:
-        """Radius of a circle enclosing the container, for layout sampling."""
-        if self.shape == "round":
-            return self.radius
-        return float((self.half_extents[0] ** 2 + self.half_extents[1] ** 2) ** 0.5)
 
 
 @dataclass(frozen=True)
@@ -99,7 +93,13 @@ class TaskRegistry:
         if distractors is None:
             others = [o for o in train_objects if o != obj]
             start = train_objects.index(obj) if obj in train_objects else 0
-            distractors = [others[(start + k) % len(others)] for k in range(2)]
+            distractors = [others[(start + k) % len(others)] for k in range(NUM_DISTRACTORS)]
+        if len(distractors) != NUM_DISTRACTORS:
+            # every scene has the same observation size (environment_state), so the count is fixed
+            raise TaskError(
+                f"task registry {self.source}: pair {i} lists {len(distractors)} distractors, "
+                f"expected {NUM_DISTRACTORS}"
+            )
         for d in distractors:
             if d not in self.objects or d == obj:
                 raise TaskError(f"task registry {self.source}: pair {i} has a bad distractor {d!r}")
@@ -217,4 +217,4 @@ def default_registry() -> TaskRegistry:
     return TaskRegistry.from_file(registry_path())
 
 
-__all__ = ["ContainerSpec", "ObjectSpec", "Task", "TaskError", "TaskRegistry", "default_registry", "asdict"]
+__all__ = ["NUM_DISTRACTORS", "ContainerSpec", "ObjectSpec", "Task", "TaskError", "TaskRegistry", "default_registry"]

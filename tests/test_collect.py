@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import collect_tiny
 
 from lerobot_ariel.collect import CollectionConfig, collect_pair
 from lerobot_ariel.dataset_schema import read_task_table
@@ -57,11 +58,7 @@ def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
 
 def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
     root = tmp_path / "prior"
-    res = _cli(
-        "--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "2", "--steps", "6",
-        "--workers", "1", "--repo-id", "local/tiny",
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    res = collect_tiny(root, "duck_in_bowl", trajectories=2, steps=6)
     assert "| put the duck in the bowl | forward | 2 |" in res.stdout
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -83,11 +80,7 @@ def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
 
 def test_ariel_collect_in_parallel_merges_one_dataset(tmp_path):
     root = tmp_path / "prior"
-    res = _cli(
-        "--root", str(root), "--tasks", "duck_in_bowl,cube_in_box", "--trajectories-per-task", "1", "--steps", "5",
-        "--workers", "2", "--repo-id", "local/par",
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    collect_tiny(root, "duck_in_bowl,cube_in_box", trajectories=1, steps=5, repo_id="local/par", workers=2)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset("local/par", root=root)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import collect_tiny
 
 from lerobot_ariel.dataset_schema import TASK_TABLE_FILE
 
@@ -20,13 +21,7 @@ def _tool(*args):
 @pytest.fixture(scope="module")
 def collected(tmp_path_factory):
     root = tmp_path_factory.mktemp("data") / "prior"
-    exe = str(Path(sys.executable).with_name("ariel-collect"))
-    res = subprocess.run(
-        [exe, "--root", str(root), "--tasks", "cube_in_box", "--trajectories-per-task", "2", "--steps", "8",
-         "--workers", "1"],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    collect_tiny(root, "cube_in_box", trajectories=2, steps=8)
     return root
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import collect_tiny
 
 
 def _run(name, *args):
@@ -52,9 +53,7 @@ def _demos(root: Path, fps: int = 24, robot_type: str = "widowx_sim"):
 @pytest.fixture(scope="module")
 def prior(tmp_path_factory):
     root = tmp_path_factory.mktemp("merge") / "prior"
-    res = _run("ariel-collect", "--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "1",
-               "--steps", "6", "--workers", "1")  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    collect_tiny(root, "duck_in_bowl", trajectories=1, steps=6)
     return root
 
 

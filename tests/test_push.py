@@ -9,15 +9,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from _cli import collect_tiny
 
 
 @pytest.fixture(scope="module")
 def collected(tmp_path_factory):
     root = tmp_path_factory.mktemp("push") / "prior"
-    exe = str(Path(sys.executable).with_name("ariel-collect"))
-    res = subprocess.run([exe, "--root", str(root), "--tasks", "cube_in_box", "--trajectories-per-task", "1",
-                          "--steps", "5", "--workers", "1"], capture_output=True, text=True, timeout=600)  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    collect_tiny(root, "cube_in_box", trajectories=1, steps=5)
     return root
 
 

@@ -62,6 +62,9 @@ def test_malformed_registries(tmp_path):
     bad = dict(good, pairs=[{"object": "unicorn", "container": "bowl"}])
     with pytest.raises(TaskError, match="pair 0 names unknown object 'unicorn'"):
         TaskRegistry.from_file(_write(tmp_path, bad))
+    bad = dict(good, pairs=[{"object": "duck", "container": "bowl", "distractors": ["cube"]}])
+    with pytest.raises(TaskError, match="pair 0 lists 1 distractors, expected 2"):
+        TaskRegistry.from_file(_write(tmp_path, bad))
     bad = {k: v for k, v in good.items() if k != "containers"}
     with pytest.raises(TaskError, match="missing or malformed section 'containers'"):
         TaskRegistry.from_file(_write(tmp_path, bad))

@@ -1,11 +1,8 @@
 """The in-memory transition store against LeRobot's own reading of the same dataset."""
 
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _cli import collect_tiny
 
 from lerobot_ariel.replay import load_transition_store
 
@@ -13,13 +10,7 @@ from lerobot_ariel.replay import load_transition_store
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     root = tmp_path_factory.mktemp("replay") / "prior"
-    exe = str(Path(sys.executable).with_name("ariel-collect"))
-    res = subprocess.run(
-        [exe, "--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "2", "--steps", "7",
-         "--workers", "1", "--repo-id", "local/replay"],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr[-2000:]
+    collect_tiny(root, "duck_in_bowl", trajectories=2, steps=7, repo_id="local/replay")
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     return root, LeRobotDataset("local/replay", root=root)

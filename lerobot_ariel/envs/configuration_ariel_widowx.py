@@ -9,12 +9,12 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from ..sim.robot import STATE_NAMES
-from ..tasks import default_registry
+from ..tasks import NUM_DISTRACTORS, default_registry
 from .widowx_env import CAMERA, check_image_size, check_obs_type
 
 GYM_NAMESPACE = "gym_ariel_widowx"
 GYM_ID = f"{GYM_NAMESPACE}/PickPlace-v0"
-ENV_STATE_DIM = 7 * 4  # target, container and two distractors, xyz + quaternion each
+ENV_STATE_DIM = 7 * (2 + NUM_DISTRACTORS)  # target, container, distractors: xyz + quaternion each
 
 
 @EnvConfig.register_subclass("ariel_widowx")

@@ -37,22 +37,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from ..collect import CollectionConfig, check_tasks, collect
+    from ..collect import CollectionConfig, collect
 
     for name in ("trajectories_per_task", "steps", "external_reset_every", "workers"):
         if getattr(args, name) < 1:
             print(f"ariel-collect: error: --{name.replace('_', '-')} must be at least 1", file=sys.stderr)
             return 2
-    try:
-        registry = default_registry()
-        names = registry.names(split="train", direction="forward") if args.tasks == "train" else args.tasks.split(",")
-        tasks = check_tasks([n.strip() for n in names])
-    except TaskError as e:
-        print(f"ariel-collect: error: {e}", file=sys.stderr)
-        return 2
-    if args.root.exists():
-        print(f"ariel-collect: error: {args.root} already exists; choose another --root or remove it", file=sys.stderr)
-        return 2
+    registry = default_registry()
+    tasks = registry.names(split="train", direction="forward") if args.tasks == "train" else args.tasks.split(",")
     import datasets
 
     datasets.disable_progress_bars()
@@ -60,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = CollectionConfig(
         repo_id=args.repo_id,
         root=args.root,
-        tasks=tasks,
+        tasks=[t.strip() for t in tasks],
         trajectories_per_task=args.trajectories_per_task,
         steps=args.steps,
         image_size=args.image_size,
@@ -70,7 +62,11 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         use_videos=args.video,
     )
-    report = collect(cfg)
+    try:
+        report = collect(cfg)
+    except (TaskError, FileExistsError) as e:
+        print(f"ariel-collect: error: {e}", file=sys.stderr)
+        return 2
     print("\n| task | direction | trajectories | success rate |\n|---|---|---:|---:|")
     for name, stats in report.per_task.items():
         t = registry.tasks[name]

@@ -6,6 +6,7 @@ process, and holds the physics settings of the paper's simulator in one place.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,10 +30,8 @@ class PhysicsSettings:
 class _Client(BulletClient):
     def __del__(self):
         # pybullet_utils' destructor fails noisily at interpreter exit; the connection dies anyway.
-        try:
+        with contextlib.suppress(Exception):
             super().__del__()
-        except Exception:
-            pass
 
 
 class Bullet:
@@ -82,7 +81,5 @@ class Bullet:
         return np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3])
 
     def close(self) -> None:
-        try:
+        with contextlib.suppress(p.error):
             self.client.disconnect()
-        except p.error:
-            pass

@@ -164,14 +164,14 @@ class PickPlaceScene:
     def needs_external_reset(self) -> str | None:
         """Why the scene cannot continue without a person (or ``reset()``), or None."""
         s, rs = self.settings, self.settings.robot
-        for name in (self.task.object,):
-            pos, _ = self.sim.pose(self.objects[name].uid)
-            if pos[2] < s.table_z - 0.02:
-                return f"the {name} fell off the table"
-            if np.any(pos[:2] < np.subtract(rs.workspace_low[:2], 0.02)) or np.any(
-                pos[:2] > np.add(rs.workspace_high[:2], 0.02)
-            ):
-                return f"the {name} is out of the arm's reach"
+        name = self.task.object
+        pos, _ = self.sim.pose(self.target.uid)
+        if pos[2] < s.table_z - 0.02:
+            return f"the {name} fell off the table"
+        if np.any(pos[:2] < np.subtract(rs.workspace_low[:2], 0.02)) or np.any(
+            pos[:2] > np.add(rs.workspace_high[:2], 0.02)
+        ):
+            return f"the {name} is out of the arm's reach"
         return None
 
     # --- observations -----------------------------------------------------------------------
