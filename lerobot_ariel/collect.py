@@ -39,6 +39,12 @@ class CollectionConfig:
     workers: int = 1
     seed: int = 0
     use_videos: bool = False
+    with_images: bool = True  # False: state-only data (no camera), for state-based training
+    align_yaw: bool = True  # False: the paper's scripted policy, which never turns the gripper
+
+    @property
+    def cameras(self) -> tuple[str, ...]:
+        return (CAMERA,) if self.with_images else ()
 
 
 @dataclass
@@ -84,8 +90,9 @@ def check_tasks(tasks: list[str]) -> list[str]:
 
 def collect_pair(forward: str, cfg: CollectionConfig, dataset, seed: int, progress=None) -> CollectionReport:
     """Collect ``trajectories_per_task`` trajectories of ``forward`` and of its backward task."""
-    env = WidowXPickPlaceEnv(task=forward, obs_type="pixels_state", image_size=cfg.image_size, reset_free=True)
-    policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=cfg.noise), seed=seed)
+    obs_type = "pixels_state" if cfg.with_images else "state"
+    env = WidowXPickPlaceEnv(task=forward, obs_type=obs_type, image_size=cfg.image_size, reset_free=True)
+    policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw), seed=seed)
     report = CollectionReport()
     backward = env.registry.tasks[forward].reverse
     counts = {forward: 0, backward: 0}
@@ -109,9 +116,10 @@ def collect_pair(forward: str, cfg: CollectionConfig, dataset, seed: int, progre
             for t in range(cfg.steps):
                 action = policy()
                 next_obs, reward, _, _, _ = env.step(action)
+                frame = {image_key(cam): obs["pixels"][cam] for cam in cfg.cameras}
                 dataset.add_frame(
-                    {
-                        image_key(CAMERA): obs["pixels"][CAMERA],
+                    frame
+                    | {
                         "observation.state": obs["agent_pos"],
                         "observation.environment_state": obs["environment_state"],
                         "action": action,
@@ -145,11 +153,11 @@ def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):
     return LeRobotDataset.create(
         repo_id=repo_id,
         fps=FPS,
-        features=features(cfg.image_size, (CAMERA,), cfg.use_videos),
+        features=features(cfg.image_size, cfg.cameras, cfg.use_videos),
         root=root,
         robot_type=ROBOT_TYPE,
         use_videos=cfg.use_videos,
-        image_writer_threads=4 if not cfg.use_videos else 0,
+        image_writer_threads=4 if cfg.with_images and not cfg.use_videos else 0,
     )
 
 

@@ -56,6 +56,21 @@ def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
     assert report.external_resets >= 12 // 4
 
 
+def test_state_only_collection_with_the_papers_scripted_policy(tmp_path):
+    """--no-images writes no camera; --no-align-yaw is the paper's scripted policy (it never turns the gripper)."""
+    kw = dict(repo_id="x/y", root=tmp_path, tasks=["lego_on_plate"], trajectories_per_task=2, steps=20, noise=0.0)
+    ds = _RecordingDataset()
+    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False, align_yaw=False), ds, seed=1)
+    frames = [f for ep in ds.episodes for f in ep]
+    assert not any(k.startswith("observation.images") for k in frames[0])
+    assert frames[0]["observation.environment_state"].shape == (28,)
+    no_turn = np.abs([f["action"][5] for f in frames]).max()
+    ds = _RecordingDataset()
+    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False), ds, seed=1)
+    turn = np.abs([f["action"][5] for ep in ds.episodes for f in ep]).max()
+    assert no_turn < 0.1 < turn
+
+
 def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
     root = tmp_path / "prior"
     res = collect_tiny(root, "duck_in_bowl", trajectories=2, steps=6)

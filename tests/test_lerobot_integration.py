@@ -26,18 +26,32 @@ def _parse(*args):
     return draccus.parse(config_class=_Cli, args=[a.replace("--", "--env.", 1) for a in args]).env
 
 
-def test_plugin_discovery_registers_the_env_type():
-    """A bare LeRobot process finds the distribution by name and registers ``ariel_widowx``."""
+def test_plugin_discovery_registers_the_env_and_policy_types():
+    """A bare LeRobot process finds the distribution by name and registers ``ariel_widowx`` and ``ariel``;
+    LeRobot's factory then finds the policy class and processors by its naming convention."""
     code = (
+        "from lerobot.configs.policies import PreTrainedConfig\n"
         "from lerobot.envs.configs import EnvConfig\n"
         "from lerobot.utils.import_utils import register_third_party_plugins\n"
         "assert 'ariel_widowx' not in EnvConfig.get_known_choices()\n"
+        "assert 'ariel' not in PreTrainedConfig.get_known_choices()\n"
         "register_third_party_plugins()\n"
-        "print(EnvConfig.get_choice_class('ariel_widowx').__name__)\n"
+        "from lerobot.policies.factory import get_policy_class\n"
+        "print(EnvConfig.get_choice_class('ariel_widowx').__name__, get_policy_class('ariel').__name__)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1] == "ArielWidowXEnvConfig"
+    assert out.stdout.strip().splitlines()[-1] == "ArielWidowXEnvConfig ARIELPolicy"
+
+
+def test_env_task_lists_and_splits():
+    cfg = _parse("--type=ariel_widowx", "--task=duck_in_bowl, take the duck out of the bowl")
+    assert cfg.task_names == ["duck_in_bowl", "duck_out_of_bowl"] and cfg.gym_kwargs["task"] == "duck_in_bowl"
+    assert len(_parse("--type=ariel_widowx", "--task=train").task_names) == 16
+    assert len(_parse("--type=ariel_widowx", "--task=all").task_names) == 34
+    with pytest.raises(Exception) as err:
+        _parse("--type=ariel_widowx", "--task=duck_in_bowl,nope")
+    assert "unknown task 'nope'" in str(err.value.__cause__)
 
 
 def test_cli_flags_build_the_config():

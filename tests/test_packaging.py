@@ -24,7 +24,10 @@ def test_wheel_contents(tmp_path):
     assert "lerobot_ariel/configs/tasks.yaml" in names
     assert "lerobot_ariel/assets/wx250s.urdf" in names
     assert "lerobot_ariel/dataset_tools/cli.py" in names
-    assert "lerobot_ariel/policies/ariel/awac_losses.py" in names
+    for module in ("awac_losses", "configuration_ariel", "modeling_ariel", "processor_ariel", "networks"):
+        assert f"lerobot_ariel/policies/ariel/{module}.py" in names
+    assert "lerobot_ariel/configs/recipes/offline_state_cpu.json" in names
+    assert "lerobot_ariel/configs/recipes/offline_image_gpu.json" in names
     meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith("METADATA"))).decode()
     assert "Name: lerobot_policy_ariel" in meta
     scripts = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith("entry_points.txt"))).decode()

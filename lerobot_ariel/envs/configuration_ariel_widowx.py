@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
@@ -23,7 +24,9 @@ class ArielWidowXEnvConfig(EnvConfig):
     """The PyBullet WidowX 250 pick-and-place env.
 
     ``task`` is a task name from the registry (``duck_in_bowl``) or its description
-    (``"put the duck in the bowl"``); ``ariel-scripted-eval --list`` prints them all.
+    (``"put the duck in the bowl"``); ``ariel-scripted-eval --list`` prints them all. Several tasks,
+    comma-separated, or a split (``train``, ``test``, ``all``: both directions) make lerobot-eval
+    evaluate each task in turn and report it as its own group, named by the task.
     """
 
     task: str | None = "duck_in_bowl"
@@ -57,7 +60,7 @@ class ArielWidowXEnvConfig(EnvConfig):
             raise ValueError(f"episode_length must be at least 1, got {self.episode_length}")
         if self.solver_iterations < 1:
             raise ValueError(f"solver_iterations must be at least 1, got {self.solver_iterations}")
-        self.task = default_registry().get(self.task).name  # fails early, listing the known tasks
+        self.task = ",".join(resolve_tasks(self.task))  # fails early, listing the known tasks
         if self.obs_type.startswith("pixels"):
             self.features[f"pixels.{CAMERA}"] = PolicyFeature(
                 type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)
@@ -66,6 +69,32 @@ class ArielWidowXEnvConfig(EnvConfig):
             self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_NAMES),))
         if self.obs_type in ("state", "pixels_state"):
             self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(ENV_STATE_DIM,))
+
+    @property
+    def task_names(self) -> list[str]:
+        return self.task.split(",")
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:
+        """One vector env per task, grouped by task name: {task: {0: VectorEnv}}.
+
+        With several tasks the envs are synchronous: LeRobot builds every task's envs before evaluating
+        any, and one process per env and task (16 tasks x 10 envs) runs a 2-core, 24 GB machine out of
+        memory; in-process PyBullet envs cost a few MB each.
+        """
+        if len(self.task_names) == 1:
+            return {self.type: super().create_envs(n_envs, use_async_envs)[self.type]}
+        from . import widowx_env  # noqa: F401  (registers the gym id)
+
+        out = {}
+        for name in self.task_names:
+            kwargs = {**self.gym_kwargs, "task": name}
+
+            def make(kwargs=kwargs):
+                return gym.make(self.gym_id, disable_env_checker=self.disable_env_checker, **kwargs)
+
+            envs = [make for _ in range(n_envs)]
+            out[name] = {0: gym.vector.SyncVectorEnv(envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)}
+        return out
 
     @property
     def package_name(self) -> str:
@@ -79,7 +108,7 @@ class ArielWidowXEnvConfig(EnvConfig):
     @property
     def gym_kwargs(self) -> dict:
         return {
-            "task": self.task,
+            "task": self.task_names[0],
             "obs_type": self.obs_type,
             "image_size": self.image_size,
             "render_size": self.render_size,
@@ -89,3 +118,19 @@ class ArielWidowXEnvConfig(EnvConfig):
             "seed": self.seed,
             "max_episode_steps": self.episode_length,
         }
+
+
+SPLITS = ("train", "test", "all")
+
+
+def resolve_tasks(spec: str | None) -> list[str]:
+    """Task names for a task, a comma-separated list, or a split (both directions of each pair)."""
+    registry = default_registry()
+    if spec in SPLITS:
+        return registry.names(split=None if spec == "all" else spec)
+    names = []
+    for key in (spec or "").split(","):
+        name = registry.get(key.strip()).name
+        if name not in names:
+            names.append(name)
+    return names

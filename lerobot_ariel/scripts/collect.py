@@ -31,6 +31,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--external-reset-every", type=int, default=10, help="external reset every K trajectories")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="collection processes")
     ap.add_argument("--video", action="store_true", help="store camera frames as video instead of images")
+    ap.add_argument(
+        "--no-images", action="store_true", help="state-only data (no camera frames): for state-based training, faster"
+    )
+    ap.add_argument(
+        "--no-align-yaw",
+        action="store_true",
+        help="the paper's scripted policy: never turn the gripper to the object's narrow side (fewer grasps)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     return ap
 
@@ -61,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         workers=args.workers,
         seed=args.seed,
         use_videos=args.video,
+        with_images=not args.no_images,
+        align_yaw=not args.no_align_yaw,
     )
     try:
         report = collect(cfg)

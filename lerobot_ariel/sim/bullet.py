@@ -28,9 +28,10 @@ class PhysicsSettings:
 
 
 class _Client(BulletClient):
-    def __del__(self):
-        # pybullet_utils' destructor fails noisily at interpreter exit; the connection dies anyway.
-        with contextlib.suppress(Exception):
+    def __del__(self, _suppress=contextlib.suppress):
+        # pybullet_utils' destructor fails noisily at interpreter exit (when module globals such as
+        # contextlib may already be gone, hence the bound default); the connection dies anyway.
+        with _suppress(Exception):
             super().__del__()
 
 

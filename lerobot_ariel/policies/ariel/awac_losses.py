@@ -51,9 +51,15 @@ def bellman_target(
     return (reward + gamma * q_next).detach()
 
 
-def critic_loss(q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Sum of the two critics' mean squared Bellman errors."""
-    return torch.mean((q1 - target) ** 2) + torch.mean((q2 - target) ** 2)
+def critic_loss(
+    q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Sum of the two critics' mean squared Bellman errors (over the transitions where ``mask`` is True)."""
+    err = (q1 - target) ** 2 + (q2 - target) ** 2
+    if mask is None:
+        return err.mean()
+    mask = mask.float()
+    return (err * mask).sum() / mask.sum().clamp(min=1.0)
 
 
 def advantage(

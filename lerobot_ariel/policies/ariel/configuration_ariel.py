@@ -1,0 +1,193 @@
+"""Configuration of the ``ariel`` policy: task-conditioned AWAC (paper section 4.1 and appendix tables).
+
+Defaults follow the paper. Where the authors' code differs, the code's choice is an option:
+``target_reduce="min"`` (upstream rlkit), ``beta=0.1`` (the scripts' default), ``use_robot_state=False``
+(the code's default input is the image and the task vector only).
+
+Batch: the paper samples 8 tasks x 64 transitions per update. ``lerobot-train`` samples frames uniformly,
+which matches that in expectation on task-balanced prior data; use ``--batch_size=512``.
+``batch_size_per_task`` and ``meta_batch_size`` are what the online phase's own sampler uses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.configs.types import FeatureType
+from lerobot.optim import AdamConfig
+
+OBS_ENV_STATE = "observation.environment_state"
+OBS_STATE = "observation.state"
+TASK_EMBEDDING = "observation.task_embedding"
+ENCODERS = ("cnn", "mlp")
+TARGET_REDUCTIONS = ("mean", "min")
+
+
+class ARIELConfigError(ValueError):
+    """A configuration or a dataset the policy cannot be built for."""
+
+
+@PreTrainedConfig.register_subclass("ariel")
+@dataclass
+class ARIELConfig(PreTrainedConfig):
+    # Images reach the CNN in [0, 1] as in the original; state vectors are standardised; actions are
+    # already in [-1, 1] (the actor's mean goes through tanh).
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,
+            "STATE": NormalizationMode.MEAN_STD,
+            "ENV": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+
+    # Task conditioning: one-hot over ``tasks`` (filled from the training dataset when empty, in its
+    # task_index order). ``task_directions`` holds "forward"/"backward" per task when the dataset's
+    # ARIEL task table tells them. A continuous ``observation.task_embedding`` in the batch (the online
+    # phase's z) replaces the one-hot.
+    tasks: list[str] = field(default_factory=list)
+    task_directions: list[str] = field(default_factory=list)
+
+    # Encoder. "cnn": the paper's CNN on one camera (+ robot state when use_robot_state); "mlp": robot
+    # state + environment state (object poses), for state-only training.
+    encoder: str = "cnn"
+    image_key: str | None = None  # camera to use; default the first image feature
+    image_size: int | None = None  # the square size the CNN is built for; default the dataset's
+    use_robot_state: bool = True  # paper: joints are observed; original code: False
+    conv_channels: list[int] = field(default_factory=lambda: [16, 16, 16])
+    conv_kernel_size: int = 3
+    pool_sizes: list[int] = field(default_factory=lambda: [2, 2, 1])
+    hidden_dims: list[int] = field(default_factory=lambda: [1024, 512, 256])  # CNN's fully connected part
+    mlp_hidden_dims: list[int] = field(default_factory=lambda: [256, 256, 256])
+    crop_pad: int = 4  # random-crop augmentation in training passes; 0 turns it off
+    # Normalised state inputs are clipped to this range so an unseen value cannot blow up the nets.
+    state_clip: float = 10.0
+
+    # AWAC (paper's hyperparameter table)
+    discount: float = 0.9666
+    beta: float = 0.01
+    clip_score: float | None = 0.5
+    tau: float = 5e-3
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    actor_weight_decay: float = 1e-4
+    critic_weight_decay: float = 0.0
+    alpha: float = 0.0  # entropy bonus in the target; the paper uses none
+    target_reduce: str = "mean"  # "mean" of both target critics (paper/original) or "min" (rlkit)
+    mask_terminals: bool = False  # the original never masks: its env does not end episodes
+    init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
+    # The original does not clip. lerobot-train clips one joint norm over actor and critics, which
+    # couples their updates: leave it at 0 unless you need it.
+    grad_clip_norm: float = 0.0
+    batch_size_per_task: int = 64
+    meta_batch_size: int = 8
+
+    # Action selection: the mean by default (evaluation); sampling for exploration.
+    sample_actions: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.encoder not in ENCODERS:
+            raise ARIELConfigError(f"policy.encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.target_reduce not in TARGET_REDUCTIONS:
+            raise ARIELConfigError(
+                f"policy.target_reduce must be one of {TARGET_REDUCTIONS}, got {self.target_reduce!r}"
+            )
+        if not 0.0 <= self.discount < 1.0:
+            raise ARIELConfigError(f"policy.discount must be in [0, 1), got {self.discount}")
+        if self.beta <= 0:
+            raise ARIELConfigError(f"policy.beta must be positive, got {self.beta}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ARIELConfigError(f"policy.tau must be in (0, 1], got {self.tau}")
+        if self.crop_pad < 0:
+            raise ARIELConfigError(f"policy.crop_pad must be >= 0, got {self.crop_pad}")
+        if len(self.pool_sizes) != len(self.conv_channels):
+            raise ARIELConfigError("policy.pool_sizes needs one entry per conv layer (policy.conv_channels)")
+        if self.task_directions and len(self.task_directions) != len(self.tasks):
+            raise ARIELConfigError("policy.task_directions needs one entry per task in policy.tasks")
+        if len(set(self.tasks)) != len(self.tasks):
+            raise ARIELConfigError("policy.tasks has duplicates")
+
+    # s and s' for every observation key; r and done are per frame.
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        return [0, 1]
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        # One Adam over two parameter groups (see ARIELPolicy.get_optim_params): lerobot-train steps a
+        # single optimizer, and actor and critics share no parameters, so one summed loss is exact.
+        # The groups carry policy.actor_lr/critic_lr and the weight decays: --optimizer.lr and
+        # --optimizer.weight_decay do not apply to them.
+        return AdamConfig(lr=self.critic_lr, weight_decay=0.0, grad_clip_norm=self.grad_clip_norm)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def num_tasks(self) -> int:
+        return len(self.tasks)
+
+    @property
+    def camera_key(self) -> str | None:
+        if self.encoder != "cnn":
+            return None
+        if self.image_key is not None:
+            return self.image_key
+        keys = sorted(self.image_features)
+        return keys[0] if keys else None
+
+    def state_keys(self) -> list[str]:
+        """The vector observations the networks take, in concatenation order."""
+        feats = self.input_features or {}
+        if self.encoder == "mlp":
+            return [k for k in (OBS_STATE, OBS_ENV_STATE) if k in feats]
+        return [OBS_STATE] if self.use_robot_state and OBS_STATE in feats else []
+
+    def validate_features(self) -> None:
+        feats = self.input_features or {}
+        if self.action_feature is None:
+            raise ARIELConfigError("the ariel policy needs an 'action' feature")
+        if self.encoder == "cnn":
+            key = self.camera_key
+            if key is None or key not in feats:
+                known = sorted(self.image_features)
+                raise ARIELConfigError(
+                    f"policy.encoder=cnn needs a camera image (found {known or 'none'}"
+                    f"{'' if self.image_key is None else f', asked for {self.image_key}'}); "
+                    "for state-only data use --policy.encoder=mlp"
+                )
+            c, h, w = feats[key].shape
+            if c != 3 or h != w:
+                raise ARIELConfigError(f"{key} is {c}x{h}x{w}: the CNN takes square RGB images")
+            if self.image_size is None:
+                self.image_size = h
+            elif self.image_size != h:
+                raise ARIELConfigError(
+                    f"the CNN is built for {self.image_size}x{self.image_size} images but {key} is {h}x{w}: "
+                    f"use data at {self.image_size}x{self.image_size} or set --policy.image_size={h}"
+                )
+            size = self.image_size
+            for pool in self.pool_sizes:
+                if size % pool:
+                    raise ARIELConfigError(
+                        f"image size {self.image_size} is not divisible by the pools {self.pool_sizes}"
+                    )
+                size //= pool
+        else:
+            missing = [k for k in (OBS_STATE, OBS_ENV_STATE) if k not in feats]
+            if len(missing) == 2:
+                raise ARIELConfigError(
+                    f"policy.encoder=mlp needs {OBS_STATE} and/or {OBS_ENV_STATE}; the data has {sorted(feats)}"
+                )
+        for key in self.state_keys():
+            if feats[key].type not in (FeatureType.STATE, FeatureType.ENV) or len(feats[key].shape) != 1:
+                raise ARIELConfigError(f"{key} must be a flat state vector, got shape {feats[key].shape}")

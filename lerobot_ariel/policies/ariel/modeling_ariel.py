@@ -1,0 +1,320 @@
+"""The ``ariel`` policy: a task-conditioned AWAC actor-critic as a LeRobot ``PreTrainedPolicy``.
+
+``forward(batch)`` returns the sum of the critic loss and the AWAC policy loss. Actor and critics share no
+parameters and each loss only reaches its own networks (targets, advantages and weights are computed
+without gradients), so one backward pass and one optimizer step over two parameter groups is the same
+update as separate optimizers. ``update()``, which lerobot-train calls after each optimizer step, moves the
+target critics by Polyak averaging.
+
+Batches come from lerobot-train with ``observation_delta_indices = [0, 1]``: every observation key holds
+(s, s'). Transitions whose s' is padding (the last frame of an episode: the next frame belongs to another
+trajectory) are left out of the critic loss; the policy loss uses every frame.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, DONE, REWARD
+from torch import Tensor, nn
+
+from ...dataset_schema import TASK_TABLE_FILE
+from . import awac_losses as L
+from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
+from .networks import ConvEncoder, GaussianActor, ObservationNet
+
+
+class UnknownTaskError(ValueError):
+    pass
+
+
+class ARIELPolicy(PreTrainedPolicy):
+    config_class = ARIELConfig
+    name = "ariel"
+
+    def __init__(self, config: ARIELConfig, dataset_stats=None, dataset_meta=None, **kwargs):
+        super().__init__(config)
+        # z is the policy's own input: never normalised, so it is not a normalised input feature.
+        if config.input_features:
+            config.input_features.pop(TASK_EMBEDDING, None)
+        if dataset_meta is not None:
+            adopt_dataset(config, dataset_meta)
+        config.validate_features()
+        if not config.tasks:
+            raise ARIELConfigError(
+                "the ariel policy needs its task list: train from a dataset with task strings, or set --policy.tasks"
+            )
+        self.config = config
+        self._task_index = {t: i for i, t in enumerate(config.tasks)}
+        self.action_dim = config.action_feature.shape[0]
+        self.camera_key = config.camera_key
+        self.state_keys = config.state_keys()
+        flat_dim = sum(config.input_features[k].shape[0] for k in self.state_keys) + config.num_tasks
+
+        self.actor = GaussianActor(
+            self._observation_net(flat_dim, self.action_dim, 1e-3), self.action_dim, config.init_log_std_param
+        )
+        self.q1 = self._observation_net(flat_dim + self.action_dim, 1, 1e-4)
+        self.q2 = self._observation_net(flat_dim + self.action_dim, 1, 1e-4)
+        self.q1_target = copy.deepcopy(self.q1).requires_grad_(False)
+        self.q2_target = copy.deepcopy(self.q2).requires_grad_(False)
+
+    def _observation_net(self, flat_dim: int, out_dim: int, init_scale: float) -> ObservationNet:
+        cfg = self.config
+        if cfg.encoder == "cnn":
+            enc = ConvEncoder(cfg.image_size, cfg.conv_channels, cfg.conv_kernel_size, cfg.pool_sizes, cfg.crop_pad)
+            return ObservationNet(enc, flat_dim, cfg.hidden_dims, out_dim, init_scale)
+        return ObservationNet(None, flat_dim, cfg.mlp_hidden_dims, out_dim, init_scale)
+
+    # ---- LeRobot API -------------------------------------------------------------------------------
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        # LeRobot loads non-strictly; a checkpoint missing, say, the target critics would silently keep
+        # random ones, so every key must be there.
+        return super()._load_as_safetensor(model, model_file, map_location, strict=True)
+
+    def get_optim_params(self) -> list[dict]:
+        cfg = self.config
+        return [
+            {"params": list(self.actor.parameters()), "lr": cfg.actor_lr, "weight_decay": cfg.actor_weight_decay},
+            {
+                "params": list(self.q1.parameters()) + list(self.q2.parameters()),
+                "lr": cfg.critic_lr,
+                "weight_decay": cfg.critic_weight_decay,
+            },
+        ]
+
+    def reset(self) -> None:
+        pass  # no action queue, no recurrent state
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], sample: bool | None = None) -> Tensor:
+        """The actor's mean action (or a sample when ``sample`` / ``config.sample_actions``), (B, action_dim).
+
+        No augmentation whatever the module's mode, which is left as the caller set it."""
+        was_training = self.training
+        self.eval()
+        try:
+            image, flat = self._inputs(batch, step=None)
+            mean, log_std = self.actor(image, flat)
+        finally:
+            self.train(was_training)
+        if self.config.sample_actions if sample is None else sample:
+            return self.actor.sample(mean, log_std)
+        return mean
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        return self.select_action(batch, **kwargs)[:, None]
+
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        cfg = self.config
+        if reduction != "mean":
+            raise ARIELConfigError(
+                "the ariel policy weights its samples itself (AWAC): per-sample weighting is not supported"
+            )
+        if REWARD not in batch:
+            raise ARIELConfigError(f"the batch has no {REWARD!r}: ARIEL learns from rewards")
+        image, flat = self._inputs(batch, step=0)
+        next_image, next_flat = self._inputs(batch, step=1)
+        action = batch[ACTION]
+        reward = batch[REWARD].reshape(-1).float()
+        done = batch[DONE].reshape(-1).float() if DONE in batch else torch.zeros_like(reward)
+        valid = self._has_next(batch)
+
+        with torch.no_grad():
+            next_mean, next_log_std = self.actor(next_image, next_flat)
+            next_action = self.actor.sample(next_mean, next_log_std)
+            q1_next = self.q1_target(next_image, torch.cat([next_flat, next_action], -1)).squeeze(-1)
+            q2_next = self.q2_target(next_image, torch.cat([next_flat, next_action], -1)).squeeze(-1)
+            if cfg.alpha:
+                entropy_term = cfg.alpha * L.gaussian_log_prob(next_action, next_mean, next_log_std)
+                q1_next, q2_next = q1_next - entropy_term, q2_next - entropy_term
+            target = L.bellman_target(
+                reward,
+                q1_next,
+                q2_next,
+                cfg.discount,
+                done,
+                reduce=cfg.target_reduce,
+                mask_terminals=cfg.mask_terminals,
+            )
+
+        # Each critic encodes s once (one random crop) for both Q(s, a_data) and V(s) = Q(s, mu(s)).
+        f1, f2 = self.q1.encode(image), self.q2.encode(image)
+        q_in = torch.cat([flat, action], -1)
+        q1 = self.q1.head(f1, q_in).squeeze(-1)
+        q2 = self.q2.head(f2, q_in).squeeze(-1)
+        critic_loss = L.critic_loss(q1, q2, target, mask=valid)
+
+        mean, log_std = self.actor(image, flat)
+        with torch.no_grad():
+            mean_in = torch.cat([flat, mean.detach()], -1)
+            v1 = self.q1.head(None if f1 is None else f1.detach(), mean_in).squeeze(-1)
+            v2 = self.q2.head(None if f2 is None else f2.detach(), mean_in).squeeze(-1)
+            adv = L.advantage(q1.detach(), q2.detach(), v1, v2)
+            weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
+        log_prob = L.gaussian_log_prob(action, mean, log_std)
+        policy_loss = L.policy_loss(log_prob, weights)
+
+        n = weights.numel()
+        names = ["critic_loss", "policy_loss", "q1", "q2", "q_target", "advantage", "advantage_std", "weight_max",
+                 "weight_ess", "log_prob", "action_std", "reward", "valid_next"]  # fmt: skip
+        values = torch.stack(
+            [
+                critic_loss.detach(),
+                policy_loss.detach(),
+                q1.detach().mean(),
+                q2.detach().mean(),
+                target.mean(),
+                adv.mean(),
+                adv.std() if n > 1 else torch.zeros((), device=adv.device),
+                weights.max() * n,  # relative to the uniform weight 1/N
+                1.0 / (weights**2).sum() / n,  # effective sample size / N
+                log_prob.detach().mean(),
+                log_std.detach().exp().mean(),
+                reward.mean(),
+                valid.float().mean(),
+            ]
+        )
+        info = dict(zip(names, values.tolist(), strict=True))  # one device sync per step
+        return critic_loss + policy_loss, info
+
+    def update(self) -> None:
+        """Polyak averaging of the target critics, after every optimizer step."""
+        tau = self.config.tau
+        with torch.no_grad():
+            for net, target in ((self.q1, self.q1_target), (self.q2, self.q2_target)):
+                for p, tp in zip(net.parameters(), target.parameters(), strict=True):
+                    tp.lerp_(p, tau)
+
+    # ---- inputs ------------------------------------------------------------------------------------
+    def task_vectors(self, batch: dict, step: int | None) -> Tensor:
+        """z for each sample: the batch's continuous task embedding, else the one-hot of its task string."""
+        if TASK_EMBEDDING in batch:
+            z = batch[TASK_EMBEDDING].float()
+            if z.dim() == 3:
+                z = z[:, 0 if step is None else step]
+            elif z.dim() == 1:  # one z for the whole batch (a rollout's observation)
+                z = z[None].expand(self._batch_size(batch), -1)
+            if z.shape[-1] != self.config.num_tasks:
+                raise ARIELConfigError(
+                    f"{TASK_EMBEDDING} has {z.shape[-1]} dimensions; this policy's task vectors have "
+                    f"{self.config.num_tasks} (one per prior task)"
+                )
+            return z
+        tasks = batch.get("task")
+        if tasks is None:
+            raise ARIELConfigError(f"the batch has neither 'task' strings nor {TASK_EMBEDDING}")
+        if isinstance(tasks, str):
+            tasks = [tasks]
+        ids = []
+        for t in tasks:
+            if t not in self._task_index:
+                known = "; ".join(self.config.tasks)
+                raise UnknownTaskError(f"unknown task {t!r}: this policy knows {known}")
+            ids.append(self._task_index[t])
+        z = nn.functional.one_hot(torch.tensor(ids), self.config.num_tasks).float()
+        z = z.to(self._device())
+        batch_size = self._batch_size(batch)
+        if z.shape[0] == 1 and batch_size > 1:
+            z = z.expand(batch_size, -1)
+        elif z.shape[0] != batch_size:
+            raise ARIELConfigError(f"the batch has {len(ids)} task strings for {batch_size} samples")
+        return z
+
+    def _inputs(self, batch: dict, step: int | None) -> tuple[Tensor | None, Tensor]:
+        """(image, flat inputs) at time ``step`` of (s, s') batches, or of a plain batch when None."""
+        parts = []
+        for key in self.state_keys:
+            if key not in batch:
+                raise ARIELConfigError(f"{self._needs_msg(key)}")
+            x = self._at(batch[key], step, 1)
+            parts.append(x.float().clamp(-self.config.state_clip, self.config.state_clip))
+        parts.append(self.task_vectors(batch, step))
+        image = None
+        if self.camera_key is not None:
+            if self.camera_key not in batch:
+                raise ARIELConfigError(self._needs_msg(self.camera_key))
+            image = self._at(batch[self.camera_key], step, 3).float()
+            size = self.config.image_size
+            if tuple(image.shape[-3:]) != (3, size, size):
+                raise ARIELConfigError(
+                    f"{self.camera_key} is {tuple(image.shape[-3:])}, but this policy's CNN is built for "
+                    f"(3, {size}, {size}): use --env.image_size={size} (or retrain at this size)"
+                )
+        return image, torch.cat(parts, dim=-1)
+
+    @staticmethod
+    def _at(x: Tensor, step: int | None, feature_dims: int) -> Tensor:
+        if x.dim() == feature_dims + 2:  # (B, T, ...)
+            return x[:, 0 if step is None else step]
+        if step == 1:
+            raise ARIELConfigError(
+                "the batch holds no next observations: train with the policy's delta indices (lerobot-train "
+                "does this) so every observation key is (s, s')"
+            )
+        return x
+
+    def _has_next(self, batch: dict) -> Tensor:
+        keys = [k for k in [*self.state_keys, self.camera_key] if k is not None and f"{k}_is_pad" in batch]
+        if not keys:
+            return torch.ones(self._batch_size(batch), dtype=torch.bool, device=self._device())
+        return ~batch[f"{keys[0]}_is_pad"][:, 1].bool()
+
+    def _batch_size(self, batch: dict) -> int:
+        for key in [*self.state_keys, self.camera_key, ACTION]:
+            if key is not None and isinstance(batch.get(key), Tensor):
+                return batch[key].shape[0]
+        return 1
+
+    def _device(self) -> torch.device:
+        return self.actor.log_std_param.device
+
+    def _needs_msg(self, key: str) -> str:
+        hint = ""
+        if key.startswith("observation.environment_state") or key == "observation.state":
+            hint = " (for lerobot-eval on the sim: --env.obs_type=state)"
+        elif key.startswith("observation.image"):
+            hint = " (for lerobot-eval on the sim: --env.obs_type=pixels_agent_pos)"
+        return f"this ariel policy needs {key} in its input{hint}"
+
+
+def adopt_dataset(config: ARIELConfig, meta) -> None:
+    """Check a training dataset against the config and take its task list when the config has none."""
+    missing = [k for k in (REWARD, DONE) if k not in meta.features]
+    if missing:
+        raise ARIELConfigError(
+            f"dataset {meta.repo_id} has no {' or '.join(missing)}: ARIEL learns from rewards "
+            "(label them with `ariel-dataset label-rewards`)"
+        )
+    stats = (getattr(meta, "stats", None) or {}).get(ACTION)
+    if stats is not None and "min" in stats and "max" in stats:
+        lo, hi = float(min(stats["min"])), float(max(stats["max"]))
+        if lo < -1.001 or hi > 1.001:
+            raise ARIELConfigError(
+                f"dataset {meta.repo_id} has actions in [{lo:.3g}, {hi:.3g}]: the ariel actor's mean is tanh-bounded "
+                "to [-1, 1]; rescale the actions to [-1, 1]"
+            )
+    tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
+    if not config.tasks:
+        config.tasks = tasks
+        table = _task_table(meta.root)
+        if table and all(t in table for t in tasks):
+            config.task_directions = [table[t]["direction"] for t in tasks]
+        return
+    unknown = [t for t in tasks if t not in config.tasks]
+    if unknown:
+        raise ARIELConfigError(
+            f"dataset {meta.repo_id} has tasks the policy does not know: {'; '.join(unknown)} "
+            f"(policy.tasks: {'; '.join(config.tasks)})"
+        )
+
+
+def _task_table(root) -> dict | None:
+    path = Path(root) / TASK_TABLE_FILE
+    return json.loads(path.read_text()) if path.exists() else None

@@ -1,0 +1,167 @@
+"""The `ariel` policy through LeRobot's own CLIs, for real on tiny data, offline: lerobot-train trains,
+checkpoints and resumes; lerobot-eval loads the checkpoint, reports pc_success and writes videos; bad
+datasets and configs stop lerobot-train with one clear error before training starts."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _cli import collect_tiny, run_cli
+
+TASK = "put the duck in the bowl"
+TRAIN_FLAGS = [
+    "--policy.type=ariel",
+    "--policy.device=cpu",
+    "--policy.push_to_hub=false",
+    "--num_workers=0",
+    "--wandb.enable=false",
+    "--log_freq=1",
+]
+
+
+@pytest.fixture(scope="module")
+def state_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "state"
+    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state", 1, "--no-images")
+    return root
+
+
+@pytest.fixture(scope="module")
+def image_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "images"
+    collect_tiny(root, "duck_in_bowl", 2, 6, "local/tiny_images")
+    return root
+
+
+def _train(data: Path, out: Path, *flags):
+    return run_cli(
+        "lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
+        f"--output_dir={out}", *flags,
+    )  # fmt: skip
+
+
+def _eval(policy_dir: Path, out: Path, *flags):
+    return run_cli(
+        "lerobot-eval", f"--policy.path={policy_dir}", "--policy.device=cpu", "--env.type=ariel_widowx",
+        "--env.episode_length=6", "--eval.n_episodes=2", "--eval.batch_size=2", f"--output_dir={out}", *flags,
+    )  # fmt: skip
+
+
+def test_train_checkpoint_resume_and_eval_state_policy(state_data, tmp_path):
+    out = tmp_path / "train"
+    res = _train(state_data, out, "--policy.encoder=mlp", "--batch_size=16", "--steps=4", "--save_freq=2")
+    assert res.returncode == 0, res.stderr[-3000:]
+    ckpts = out / "checkpoints"
+    assert sorted(p.name for p in ckpts.iterdir()) == ["000002", "000004", "last"]
+    model = ckpts / "last" / "pretrained_model"
+    config = json.loads((model / "config.json").read_text())
+    assert config["type"] == "ariel" and config["tasks"] == [TASK, "take the duck out of the bowl"]
+    assert config["task_directions"] == ["forward", "backward"]
+    assert "critic_loss" in res.stderr + res.stdout and "weight_ess" in res.stderr + res.stdout
+
+    res = run_cli(
+        "lerobot-train", f"--config_path={model / 'train_config.json'}", "--resume=true", "--steps=6", "--save_freq=2"
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (ckpts / "000006").is_dir()
+    step = json.loads((ckpts / "last" / "training_state" / "training_step.json").read_text())
+    assert step["step"] == 6
+    assert "Resum" in res.stderr + res.stdout or "resum" in res.stderr + res.stdout
+
+    ev = tmp_path / "eval"
+    res = _eval(model, ev, f"--env.task={TASK}", "--env.obs_type=state")
+    assert res.returncode == 0, res.stderr[-3000:]
+    info = json.loads((ev / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2 and 0.0 <= info["overall"]["pc_success"] <= 100.0
+    assert len(list((ev / "videos").rglob("*.mp4"))) == 2
+
+    # several tasks in one lerobot-eval call: one group per task
+    ev = tmp_path / "eval_multi"
+    res = _eval(model, ev, "--env.task=duck_in_bowl,duck_out_of_bowl", "--env.obs_type=state")
+    assert res.returncode == 0, res.stderr[-3000:]
+    groups = json.loads((ev / "eval_info.json").read_text())["per_group"]
+    assert set(groups) == {"duck_in_bowl", "duck_out_of_bowl"} and all(g["n_episodes"] == 2 for g in groups.values())
+
+    # a state policy on image observations: one clear line
+    res = _eval(model, tmp_path / "eval_bad", f"--env.task={TASK}", "--env.obs_type=pixels_agent_pos")
+    assert res.returncode != 0
+    assert "needs observation.environment_state" in res.stderr and "--env.obs_type=state" in res.stderr
+
+
+def test_train_and_eval_image_policy(image_data, tmp_path):
+    out = tmp_path / "train"
+    res = _train(image_data, out, "--batch_size=8", "--steps=2", "--save_freq=2")
+    assert res.returncode == 0, res.stderr[-3000:]
+    model = out / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((model / "config.json").read_text())
+    assert config["encoder"] == "cnn" and config["image_size"] == 48
+    ev = tmp_path / "eval"
+    res = _eval(model, ev, f"--env.task={TASK}", "--env.obs_type=pixels_agent_pos")
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert json.loads((ev / "eval_info.json").read_text())["overall"]["n_episodes"] == 2
+    # the CNN was built for 48x48: a 64x64 env is refused with what to do
+    res = _eval(model, tmp_path / "eval64", f"--env.task={TASK}", "--env.image_size=64")
+    assert res.returncode != 0 and "--env.image_size=48" in res.stderr
+
+
+def _no_reward_dataset(root: Path) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset.create(
+        repo_id="local/no_reward",
+        fps=24,
+        root=root,
+        use_videos=False,
+        features={
+            "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
+            "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
+            "action": {"dtype": "float32", "shape": (7,), "names": None},
+        },
+    )
+    for _ in range(4):
+        ds.add_frame(
+            {
+                "observation.state": np.zeros(16, np.float32),
+                "observation.environment_state": np.zeros(28, np.float32),
+                "action": np.zeros(7, np.float32),
+                "task": TASK,
+            }
+        )
+    ds.save_episode()
+    ds.finalize()
+
+
+def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
+    cases = []
+    no_reward = tmp_path / "no_reward"
+    _no_reward_dataset(no_reward)
+    cases.append((no_reward, ["--policy.encoder=mlp"], "has no next.reward or next.done"))
+    cases.append((image_data, ["--policy.image_size=64"], "built for 64x64 images but observation.images.top is 48x48"))
+    cases.append((state_data, ['--policy.tasks=["put the duck in the bowl"]', "--policy.encoder=mlp"],
+                  "tasks the policy does not know: take the duck out of the bowl"))  # fmt: skip
+    cases.append((state_data, [], "needs a camera image"))
+    for i, (data, flags, message) in enumerate(cases):
+        out = tmp_path / f"out{i}"
+        res = _train(data, out, "--batch_size=4", "--steps=2", *flags)
+        assert res.returncode != 0, flags
+        last = [ln for ln in res.stderr.strip().splitlines() if ln.strip()][-1]
+        assert message in last, (flags, last)
+        assert "Start offline training" not in res.stderr + res.stdout
+        assert not (out / "checkpoints").exists()
+
+
+@pytest.mark.parametrize("recipe, data", [("offline_state_cpu.json", "state"), ("offline_image_gpu.json", "images")])
+def test_shipped_recipes_run_with_lerobot_train(recipe, data, state_data, image_data, tmp_path):
+    import lerobot_ariel.configs
+
+    path = Path(lerobot_ariel.configs.__file__).parent / "recipes" / recipe
+    root = state_data if data == "state" else image_data
+    out = tmp_path / "out"
+    res = run_cli(
+        "lerobot-train", f"--config_path={path}", f"--dataset.root={root}", f"--output_dir={out}",
+        "--steps=2", "--batch_size=8", "--num_workers=0", "--policy.device=cpu", "--save_freq=2",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
+    assert config["encoder"] == ("mlp" if data == "state" else "cnn")
