@@ -29,7 +29,7 @@ from .networks import ConvEncoder, GaussianActor, ObservationNet
 
 
 class UnknownTaskError(ValueError):
-    pass
+    """A task string that is not in the policy's task list."""
 
 
 class ARIELPolicy(PreTrainedPolicy):
