@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamConfig
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
-OBS_ENV_STATE = "observation.environment_state"
-OBS_STATE = "observation.state"
 TASK_EMBEDDING = "observation.task_embedding"
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")

@@ -14,15 +14,13 @@ trajectory) are left out of the critic loss; the policy loss uses every frame.
 from __future__ import annotations
 
 import copy
-import json
-from pathlib import Path
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor, nn
 
-from ...dataset_schema import TASK_TABLE_FILE
+from ...dataset_schema import read_task_table
 from . import awac_losses as L
 from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
@@ -232,7 +230,7 @@ class ARIELPolicy(PreTrainedPolicy):
         parts = []
         for key in self.state_keys:
             if key not in batch:
-                raise ARIELConfigError(f"{self._needs_msg(key)}")
+                raise ARIELConfigError(self._needs_msg(key))
             x = self._at(batch[key], step, 1)
             parts.append(x.float().clamp(-self.config.state_clip, self.config.state_clip))
         parts.append(self.task_vectors(batch, step))
@@ -303,7 +301,10 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
     tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
     if not config.tasks:
         config.tasks = tasks
-        table = _task_table(meta.root)
+        try:
+            table = read_task_table(meta.root)
+        except FileNotFoundError:  # not collected by ariel-collect: directions unknown
+            table = {}
         if table and all(t in table for t in tasks):
             config.task_directions = [table[t]["direction"] for t in tasks]
         return
@@ -313,8 +314,3 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
             f"dataset {meta.repo_id} has tasks the policy does not know: {'; '.join(unknown)} "
             f"(policy.tasks: {'; '.join(config.tasks)})"
         )
-
-
-def _task_table(root) -> dict | None:
-    path = Path(root) / TASK_TABLE_FILE
-    return json.loads(path.read_text()) if path.exists() else None
