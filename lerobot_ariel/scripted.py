@@ -27,6 +27,10 @@ class ScriptedSettings:
     xy_tolerance: float = 0.02  # above the object before descending
     grasp_tolerance: float = 0.02  # horizontal distance to the grasp point before closing
     grasp_height_tolerance: float = 0.008  # vertical distance: close only once the fingers surround the object
+    # Descend toward a point this far below the grasp point (the workspace floor stops the arm): the last
+    # centimetre before closing is then covered at speed, not in ever smaller proportional steps, so a
+    # policy learned from noisy data does not stall just above the closing height.
+    descend_overshoot: float = 0.02
     drop_tolerance: float = 0.02
     hover_height: float = 0.07  # above the table while approaching
     carry_height: float = 0.13  # above the table while carrying
@@ -87,7 +91,7 @@ class ScriptedPickPlacePolicy:
             if np.linalg.norm(tcp[:2] - obj[:2]) < s.xy_tolerance and aligned:
                 self.phase = DESCEND
         if self.phase == DESCEND:
-            goal = grasp
+            goal = np.array([grasp[0], grasp[1], max(grasp[2] - s.descend_overshoot, low)])
             if np.linalg.norm(tcp[:2] - obj[:2]) > 2 * s.xy_tolerance:
                 self.phase = APPROACH
             elif (

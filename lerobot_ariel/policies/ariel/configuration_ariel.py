@@ -47,6 +47,9 @@ class ARIELConfig(PreTrainedConfig):
     # phase's z) replaces the one-hot.
     tasks: list[str] = field(default_factory=list)
     task_directions: list[str] = field(default_factory=list)
+    # Continuous task vectors for tasks outside ``tasks`` (written by ariel-finetune: the forward and backward
+    # embeddings it found for a new task), so lerobot-eval can run the fine-tuned policy on them by name.
+    task_embeddings: dict[str, list[float]] = field(default_factory=dict)
 
     # Encoder. "cnn": the paper's CNN on one camera (+ robot state when use_robot_state); "mlp": robot
     # state + environment state (object poses), for state-only training.
@@ -107,6 +110,9 @@ class ARIELConfig(PreTrainedConfig):
             raise ARIELConfigError("policy.task_directions needs one entry per task in policy.tasks")
         if len(set(self.tasks)) != len(self.tasks):
             raise ARIELConfigError("policy.tasks has duplicates")
+        bad = [t for t, z in self.task_embeddings.items() if self.tasks and len(z) != len(self.tasks)]
+        if bad:
+            raise ARIELConfigError(f"policy.task_embeddings for {bad} need {len(self.tasks)} values (one per task)")
 
     # s and s' for every observation key; r and done are per frame.
     @property

@@ -18,7 +18,7 @@ import copy
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
-from torch import Tensor, nn
+from torch import Tensor
 
 from ...dataset_schema import read_task_table
 from . import awac_losses as L
@@ -48,6 +48,7 @@ class ARIELPolicy(PreTrainedPolicy):
             )
         self.config = config
         self._task_index = {t: i for i, t in enumerate(config.tasks)}
+        self._one_hot = torch.eye(config.num_tasks)
         self.action_dim = config.action_feature.shape[0]
         self.camera_key = config.camera_key
         self.state_keys = config.state_keys()
@@ -210,19 +211,21 @@ class ARIELPolicy(PreTrainedPolicy):
             raise ARIELConfigError(f"the batch has neither 'task' strings nor {TASK_EMBEDDING}")
         if isinstance(tasks, str):
             tasks = [tasks]
-        ids = []
+        rows = []
         for t in tasks:
-            if t not in self._task_index:
-                known = "; ".join(self.config.tasks)
+            if t in self._task_index:
+                rows.append(self._one_hot[self._task_index[t]])
+            elif t in self.config.task_embeddings:
+                rows.append(torch.tensor(self.config.task_embeddings[t], dtype=torch.float32))
+            else:
+                known = "; ".join([*self.config.tasks, *self.config.task_embeddings])
                 raise UnknownTaskError(f"unknown task {t!r}: this policy knows {known}")
-            ids.append(self._task_index[t])
-        z = nn.functional.one_hot(torch.tensor(ids), self.config.num_tasks).float()
-        z = z.to(self._device())
+        z = torch.stack(rows).to(self._device())
         batch_size = self._batch_size(batch)
         if z.shape[0] == 1 and batch_size > 1:
             z = z.expand(batch_size, -1)
         elif z.shape[0] != batch_size:
-            raise ARIELConfigError(f"the batch has {len(ids)} task strings for {batch_size} samples")
+            raise ARIELConfigError(f"the batch has {len(rows)} task strings for {batch_size} samples")
         return z
 
     def _inputs(self, batch: dict, step: int | None) -> tuple[Tensor | None, Tensor]:

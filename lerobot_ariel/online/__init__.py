@@ -1,0 +1,16 @@
+"""ARIEL's online phase: autonomous, reset-free fine-tuning (Algorithm 1) and what it runs on."""
+
+from .cem import CEMSettings, TaskEmbeddingCEM
+from .config import DatasetSpec, FinetuneConfig
+from .trial_env import RewardSource, RobotTrialEnv, SimTrialEnv, TrialEnv
+
+__all__ = [
+    "CEMSettings",
+    "DatasetSpec",
+    "FinetuneConfig",
+    "RewardSource",
+    "RobotTrialEnv",
+    "SimTrialEnv",
+    "TaskEmbeddingCEM",
+    "TrialEnv",
+]

@@ -1,0 +1,127 @@
+"""The online replay buffer, and the policy batches built from it and from the prior data.
+
+Frames are stored once, in trajectory order: the next observation of frame ``i`` is frame ``i + 1`` of
+the same trajectory, so images (uint8) and states are never duplicated. As in the LeRobotDataset the
+trajectories are also written to, the last frame of a trajectory has no stored successor and is not
+sampled; a buffer rebuilt from that dataset on ``--resume`` is therefore identical to the lost one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..dataset_schema import DONE, REWARD
+from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
+from ..replay import TransitionStore
+
+STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+
+
+class OnlineBuffer:
+    """Growable per-frame arrays: observations, action, reward, done, z and the direction."""
+
+    def __init__(self, shapes: dict[str, tuple[int, ...]], z_dim: int, capacity: int = 4096):
+        # shapes: observation keys (state, env state, camera keys) and "action" -> per-frame shape
+        self.shapes = dict(shapes)
+        self.z_dim = z_dim
+        self.size = 0
+        self._arrays: dict[str, np.ndarray] = {}
+        self._alloc(capacity)
+
+    def _alloc(self, capacity: int) -> None:
+        def dtype(key):
+            return np.uint8 if key.startswith("observation.images.") else np.float32
+
+        new = {k: np.zeros((capacity, *s), dtype=dtype(k)) for k, s in self.shapes.items()}
+        new[TASK_EMBEDDING] = np.zeros((capacity, self.z_dim), np.float32)
+        new[REWARD] = np.zeros(capacity, np.float32)
+        new[DONE] = np.zeros(capacity, bool)
+        new["has_next"] = np.zeros(capacity, bool)
+        new["backward"] = np.zeros(capacity, bool)
+        for k, v in self._arrays.items():
+            new[k][: self.size] = v[: self.size]
+        self._arrays = new
+
+    @property
+    def capacity(self) -> int:
+        return len(self._arrays[REWARD])
+
+    def __len__(self) -> int:
+        return self.size
+
+    @property
+    def num_transitions(self) -> int:
+        return int(self._arrays["has_next"][: self.size].sum())
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(v[: self.size].nbytes for v in self._arrays.values()))
+
+    def add_trajectory(self, frames: dict[str, np.ndarray], z: np.ndarray, backward: bool) -> None:
+        """``frames``: every shape key -> (T, ...), plus ``next.reward`` (T,) and ``next.done`` (T,)."""
+        n = len(frames[REWARD])
+        if n == 0:
+            return
+        missing = [k for k in self.shapes if k not in frames]
+        if missing:
+            raise KeyError(f"trajectory lacks {missing}")
+        while self.size + n > self.capacity:
+            self._alloc(2 * self.capacity)
+        sl = slice(self.size, self.size + n)
+        for k in self.shapes:
+            self._arrays[k][sl] = frames[k]
+        self._arrays[REWARD][sl] = np.asarray(frames[REWARD]).reshape(n)
+        self._arrays[DONE][sl] = np.asarray(frames[DONE]).reshape(n)
+        self._arrays[TASK_EMBEDDING][sl] = np.asarray(z, np.float32).reshape(1, self.z_dim)
+        self._arrays["has_next"][sl] = np.r_[np.ones(n - 1, bool), False]
+        self._arrays["backward"][sl] = backward
+        self.size += n
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        pool = np.flatnonzero(self._arrays["has_next"][: self.size])
+        if len(pool) == 0:
+            raise ValueError("the online buffer holds no transitions yet")
+        idx = pool[rng.integers(0, len(pool), batch_size)]
+        nxt = idx + 1
+        out = {}
+        for k in self.shapes:
+            out[k] = self._arrays[k][idx]
+            if k != ACTION:
+                out[f"next.{k}"] = self._arrays[k][nxt]
+        out[TASK_EMBEDDING] = self._arrays[TASK_EMBEDDING][idx]
+        out[REWARD] = self._arrays[REWARD][idx]
+        out[DONE] = self._arrays[DONE][idx]
+        return out
+
+
+def prior_sample(store: TransitionStore, batch_size: int, rng: np.random.Generator, z_dim: int,
+                 task_columns: list[int]) -> dict[str, np.ndarray]:  # fmt: skip
+    """Prior transitions with their one-hot task vector as z (the store's task i -> policy column)."""
+    out = store.sample_meta_batch(min(8, batch_size), max(1, batch_size // min(8, batch_size)), rng)
+    idx = rng.permutation(len(out[REWARD]))[:batch_size]
+    out = {k: v[idx] for k, v in out.items()}
+    z = np.zeros((len(idx), z_dim), np.float32)
+    z[np.arange(len(idx)), np.asarray(task_columns)[out.pop("task_index").astype(int)]] = 1.0
+    out[TASK_EMBEDDING] = z
+    return out
+
+
+def to_policy_batch(parts: list[dict[str, np.ndarray]], obs_keys: list[str]) -> dict[str, torch.Tensor]:
+    """Concatenate sampled parts into the (s, s') batch layout lerobot-train gives the ariel policy."""
+    batch: dict[str, torch.Tensor] = {}
+    n = sum(len(p[REWARD]) for p in parts)
+    for key in obs_keys:
+        s = np.concatenate([p[key] for p in parts])
+        s2 = np.concatenate([p[f"next.{key}"] for p in parts])
+        x = torch.from_numpy(np.stack([s, s2], 1))
+        if key.startswith("observation.images."):
+            x = x.permute(0, 1, 4, 2, 3).float().div_(255.0)  # (B, 2, 3, H, W) in [0, 1], as LeRobot loads
+        batch[key] = x
+        batch[f"{key}_is_pad"] = torch.zeros(n, 2, dtype=torch.bool)
+    z = torch.from_numpy(np.concatenate([p[TASK_EMBEDDING] for p in parts]))
+    batch[TASK_EMBEDDING] = torch.stack([z, z], 1)
+    batch[ACTION] = torch.from_numpy(np.concatenate([p[ACTION] for p in parts]))
+    batch[REWARD] = torch.from_numpy(np.concatenate([p[REWARD] for p in parts]).astype(np.float32))
+    batch[DONE] = torch.from_numpy(np.concatenate([p[DONE] for p in parts]))
+    return batch

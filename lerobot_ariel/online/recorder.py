@@ -1,0 +1,179 @@
+"""Every online trajectory is on disk the moment it ends, and in a LeRobotDataset soon after.
+
+LeRobot keeps a data file's parquet writer open until ``finalize()``, and a parquet file without its
+footer is unreadable, so a crash while a dataset is open loses everything since it was opened; and
+reopening with ``LeRobotDataset.resume`` costs ~1 s on 2 cores, growing with the number of episodes.
+So a finished trajectory is first written atomically to ``pending/<trial>.npz`` (milliseconds), and
+every ``flush_every`` trajectories the pending ones are appended to the dataset in one
+resume-save-finalize. That append is a transaction: ``meta/`` is copied to ``meta.bak`` first and
+removed after ``finalize()``; a run killed in between finds ``meta.bak`` on resume, restores it (the
+half-written data file is overwritten by the next append) and appends the still-pending trajectories
+again. A SIGKILL loses at most the trajectory in flight.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..collect import FPS, ROBOT_TYPE
+from ..dataset_schema import DONE, REWARD, TASK_TABLE_FILE, features
+from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
+
+DIRECTION = "direction"  # 0 forward, 1 backward
+EXTERNAL_RESET = "external_reset"  # the trajectory started right after an external reset
+
+
+def online_features(obs_keys: list[str], image_size: int, z_dim: int) -> dict:
+    feats = {k: v for k, v in features(image_size).items() if k in obs_keys or not k.startswith("observation.")}
+    feats[TASK_EMBEDDING] = {"dtype": "float32", "shape": (z_dim,), "names": None}
+    feats[DIRECTION] = {"dtype": "int64", "shape": (1,), "names": None}
+    feats[EXTERNAL_RESET] = {"dtype": "bool", "shape": (1,), "names": None}
+    return feats
+
+
+class TrajectoryRecorder:
+    def __init__(self, root: Path, repo_id: str, feats: dict, task_table: dict, flush_every: int = 10):
+        self.root, self.repo_id, self.feats = Path(root), repo_id, feats
+        self.task_table = task_table
+        self.flush_every = flush_every
+        self.pending_dir = self.root.parent / (self.root.name + "_pending")
+        self.pending_dir.mkdir(parents=True, exist_ok=True)
+        self._recover()
+
+    # ---- state on disk -------------------------------------------------------------------------
+    @property
+    def _meta(self) -> Path:
+        return self.root / "meta"
+
+    @property
+    def _backup(self) -> Path:
+        return self.root / "meta.bak"
+
+    def _exists(self) -> bool:
+        return (self._meta / "info.json").exists()
+
+    def _recover(self) -> None:
+        """Undo an append that was killed before its finalize()."""
+        if self._backup.exists():
+            shutil.rmtree(self._meta, ignore_errors=True)
+            os.replace(self._backup, self._meta)
+        elif self.root.exists() and not self._exists() and any(self.root.iterdir()):
+            # killed while the dataset was first being created: nothing of it is committed yet
+            shutil.rmtree(self.root)
+
+    def pending(self) -> list[Path]:
+        return sorted(self.pending_dir.glob("*.npz"))
+
+    @property
+    def num_episodes(self) -> int:
+        if not self._exists():
+            return 0
+        return int(json.loads((self._meta / "info.json").read_text())["total_episodes"])
+
+    # ---- writing -------------------------------------------------------------------------------
+    def write(self, trial: int, frames: dict[str, np.ndarray], task: str, z: np.ndarray, backward: bool,
+              external: bool) -> None:  # fmt: skip
+        """Persist one finished trajectory now; append to the dataset every ``flush_every``."""
+        path = self.pending_dir / f"{trial:08d}.npz"
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, task=np.asarray(task), z=np.asarray(z, np.float32), backward=np.asarray(backward),
+                 external=np.asarray(external), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
+        os.replace(tmp, path)
+        if len(self.pending()) >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> int:
+        """Append every pending trajectory to the LeRobotDataset (one transaction); returns how many."""
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        paths = self.pending()
+        if not paths:
+            return 0
+        if self._exists():
+            shutil.rmtree(self._backup, ignore_errors=True)
+            shutil.copytree(self._meta, self._backup)
+            ds = LeRobotDataset.resume(self.repo_id, root=self.root)
+        else:
+            ds = LeRobotDataset.create(
+                repo_id=self.repo_id, fps=FPS, features=self.feats, root=self.root, robot_type=ROBOT_TYPE,
+                use_videos=False,
+            )  # fmt: skip
+        from datasets.utils.logging import disable_progress_bar
+
+        disable_progress_bar()  # LeRobot's loaders switch the bars back on
+        for path in paths:
+            task, z, backward, external, frames = load_pending(path)
+            keys = [k for k in ds.meta.features if k in frames]
+            for t in range(len(frames[REWARD])):
+                frame = {k: frames[k][t] for k in keys}
+                frame[REWARD] = np.asarray([frames[REWARD][t]], np.float32)
+                frame[DONE] = np.asarray([frames[DONE][t]], bool)
+                frame[TASK_EMBEDDING] = z
+                frame[DIRECTION] = np.asarray([int(backward)], np.int64)
+                frame[EXTERNAL_RESET] = np.asarray([external], bool)
+                frame["task"] = task
+                ds.add_frame(frame)
+            ds.save_episode()
+        ds.finalize()
+        (self.root / TASK_TABLE_FILE).write_text(json.dumps(self.task_table, indent=2, sort_keys=True))
+        shutil.rmtree(self._backup, ignore_errors=True)  # committed
+        for path in paths:
+            path.unlink()
+        return len(paths)
+
+    # ---- reading back (--resume) ---------------------------------------------------------------
+    def trajectories(self, obs_keys: list[str]):
+        """Yield (frames, z, backward, external, success) for every trajectory: dataset, then pending."""
+        if self._exists():
+            yield from read_dataset_trajectories(self.root, self.repo_id, obs_keys)
+        for path in self.pending():
+            _, z, backward, external, frames = load_pending(path)
+            yield frames, z, backward, external, bool(frames[REWARD].max() > 0)
+
+
+def load_pending(path: Path):
+    with np.load(path) as f:
+        frames = {k[2:]: f[k] for k in f.files if k.startswith("f:")}
+        return str(f["task"]), f["z"], bool(f["backward"]), bool(f["external"]), frames
+
+
+def read_dataset_trajectories(root: Path, repo_id: str, obs_keys: list[str]):
+    import pyarrow as pa
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from ..replay import _decode
+
+    ds = LeRobotDataset(repo_id, root=root)
+    table = ds.hf_dataset.data
+    table = getattr(table, "table", table)  # the pyarrow table behind datasets' wrapper
+    order = np.argsort(np.asarray(table.column("index")))
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.take(order)
+    episode = np.asarray(table.column("episode_index"))
+
+    def col(k):
+        if k.startswith("observation.images."):
+            return _decode(table.column(k))
+        arr = table.column(k).combine_chunks()
+        if pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+            arr = arr.flatten()
+        return np.asarray(arr).reshape(len(episode), -1)
+
+    cols = {k: col(k) for k in [*obs_keys, "action", REWARD, DONE, TASK_EMBEDDING, DIRECTION, EXTERNAL_RESET]}
+    for ep in np.unique(episode):
+        sl = np.flatnonzero(episode == ep)
+        frames = {k: cols[k][sl] for k in [*obs_keys, "action"]}
+        frames[REWARD] = cols[REWARD][sl].reshape(-1).astype(np.float32)
+        frames[DONE] = cols[DONE][sl].reshape(-1).astype(bool)
+        yield (
+            frames,
+            cols[TASK_EMBEDDING][sl[0]].astype(np.float32),
+            bool(cols[DIRECTION][sl[0]][0]),
+            bool(cols[EXTERNAL_RESET][sl[0]][0]),
+            bool(frames[REWARD].max() > 0),
+        )

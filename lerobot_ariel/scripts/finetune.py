@@ -1,0 +1,51 @@
+"""``ariel-finetune``: ARIEL's autonomous online fine-tuning (Algorithm 1) of an offline ariel policy.
+
+    ariel-finetune --policy.path=outputs/train/ariel/checkpoints/last/pretrained_model \\
+        --env.type=ariel_widowx --env.task=mug_in_pot --prior.root=data/prior \\
+        --output_dir=outputs/finetune/mug_in_pot
+
+Kill it at any time; the same command with ``--resume=true`` goes on where it stopped.
+"""
+
+import logging
+import sys
+
+from lerobot.configs import parser
+
+from ..online.config import FinetuneConfig
+
+
+@parser.wrap()
+def finetune(cfg: FinetuneConfig):
+    from ..online.finetune import FinetuneError, Finetuner
+    from ..online.trial_env import TrialEnvError
+    from ..tasks import TaskError
+
+    try:
+        runner = Finetuner(cfg)
+    except (FinetuneError, TaskError, TrialEnvError, FileExistsError) as e:
+        sys.exit(f"ariel-finetune: {e}")
+    runner.run()
+    s = runner.summary()
+    print("\n| | forward (target) | backward (reset) |\n|---|---:|---:|")
+    for when in ("eval_before", "eval_after"):
+        row = s[when]
+        print(f"| {when.replace('eval_', '')} | {row.get('forward_success', float('nan')):.2f} | "
+              f"{row.get('backward_success', float('nan')):.2f} |")  # fmt: skip
+    print(f"\n{s['trials']} trials, {s['interventions']} interventions, {s['updates']} updates, "
+          f"{s['wall_s'] / 60:.1f} min; final policy: {cfg.output_dir}/final/pretrained_model")  # fmt: skip
+
+
+def main():
+    logging.basicConfig(level=logging.WARNING)
+    import datasets
+
+    import lerobot_ariel  # noqa: F401 - registers the env and policy types with draccus
+
+    datasets.disable_progress_bars()  # one progress bar: ours
+
+    finetune()
+
+
+if __name__ == "__main__":
+    main()

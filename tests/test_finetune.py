@@ -1,0 +1,300 @@
+"""ariel-finetune, ARIEL's Algorithm 1: CEM bookkeeping, direction switching, external resets, the replay
+buffer, crash safety (a real SIGKILL and --resume), and a short end-to-end run whose final policy
+lerobot-eval can load."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _cli import collect_tiny, run_cli
+
+from lerobot_ariel.online.cem import CEMSettings, TaskEmbeddingCEM
+
+
+# ---- CEM -----------------------------------------------------------------------------------------
+def test_cem_refits_on_successes_only_every_10_trajectories():
+    q = TaskEmbeddingCEM("forward", 4, CEMSettings(refit_every=10, window=25, min_successes=2), seed=0)
+    q.fit_prior(np.eye(4)[np.repeat(np.arange(4), 50)])
+    assert len(q.weights) == 4  # one component per prior task
+    good = np.array([0.0, 0.7, 0.3, 0.0])
+    refits = []
+    for i in range(30):
+        success = i in (3, 5, 21)  # two successes by the 10th trajectory, one more later
+        refits.append(q.record(good + [0, 0.01 * i, -0.01 * i, 0] if success else np.array([1.0, 0, 0, 0]), success))
+    assert [i for i, r in enumerate(refits) if r] == [9, 19, 29]  # after trajectories 10, 20, 30 only
+    assert len(q.successes) == 3  # failures never enter the window
+    assert np.allclose(q.weights @ q.means, good + np.array([0, 1, -1, 0]) * 0.01 * np.mean([3, 5, 21]), atol=0.02)
+    rng = np.random.default_rng(0)
+    samples = np.stack([q.sample(rng) for _ in range(50)])
+    assert np.abs(samples[:, 0]).max() < 0.1  # the failing z (task 0) is gone from q
+
+
+def test_cem_no_refit_below_min_successes_and_state_round_trip():
+    q = TaskEmbeddingCEM("backward", 3, CEMSettings(refit_every=10, min_successes=2))
+    q.fit_prior(np.eye(3))
+    before = q.means.copy()
+    for i in range(10):
+        assert not q.record(np.array([0.0, 0.0, 1.0]), success=i == 4)  # one success only
+    assert np.array_equal(q.means, before)
+    q2 = TaskEmbeddingCEM("backward", 3, CEMSettings(refit_every=10, min_successes=2))
+    q2.load_state_dict(json.loads(json.dumps(q.state_dict())))
+    assert q2.trajectories == 10 and len(q2.successes) == 1 and np.allclose(q2.means, q.means)
+    r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
+    assert np.allclose(q.sample(r1), q2.sample(r2))
+
+
+def test_cem_settings_reject_bad_values():
+    with pytest.raises(ValueError, match="cannot exceed the window"):
+        CEMSettings(window=3, min_successes=5)
+
+
+# ---- the offline policy the online phase starts from ----------------------------------------------
+@pytest.fixture(scope="module")
+def offline(tmp_path_factory):
+    base = tmp_path_factory.mktemp("finetune")
+    data = base / "prior"
+    collect_tiny(data, "duck_in_bowl", 3, 8, "local/ft_prior", 1, "--no-images")
+    out = base / "train"
+    res = run_cli(
+        "lerobot-train", "--policy.type=ariel", "--policy.device=cpu", "--policy.push_to_hub=false",
+        "--policy.encoder=mlp", "--policy.mlp_hidden_dims=[32,32]", "--num_workers=0", "--wandb.enable=false",
+        "--batch_size=8", "--steps=2", "--save_freq=2", "--dataset.repo_id=local/ft_prior", f"--dataset.root={data}",
+        f"--output_dir={out}",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    return data, out / "checkpoints" / "last" / "pretrained_model"
+
+
+class ScheduledEnv:
+    """A TrialEnv whose trials succeed on a fixed schedule (no physics): for Algorithm 1's bookkeeping."""
+
+    def __init__(self, succeed):
+        from lerobot_ariel.envs.configuration_ariel_widowx import ENV_STATE_DIM
+        from lerobot_ariel.online.trial_env import FORWARD
+
+        self.forward_task, self.backward_task = "duck_in_box", "duck_out_of_box"
+        self.direction = FORWARD
+        self.succeed = succeed  # (trial, direction) -> bool
+        self.trial = -1
+        self.external = 0
+        self.env_dim = ENV_STATE_DIM
+        self.steps = 0
+
+    @property
+    def task(self):
+        return self.forward_task if self.direction == "forward" else self.backward_task
+
+    def task_description(self, direction=None):
+        d = direction or self.direction
+        return "put the duck in the box" if d == "forward" else "take the duck out of the box"
+
+    def set_direction(self, d):
+        self.direction = d
+
+    def _obs(self):
+        return {"agent_pos": np.zeros(16, np.float32), "environment_state": np.zeros(self.env_dim, np.float32)}
+
+    def external_reset(self, seed=None):
+        self.external += 1
+        self.trial += 1
+        return self._obs()
+
+    def arm_reset(self):
+        self.trial += 1
+        return self._obs()
+
+    def step(self, action):
+        assert action.shape == (7,) and np.all(np.isfinite(action))
+        self.steps += 1
+        return self._obs(), 0.0
+
+    def needs_external_reset(self):
+        return None
+
+    def end_trial(self, rewards):
+        return self.succeed(self.trial, self.direction)
+
+    def close(self):
+        pass
+
+
+def _config(policy_dir: Path, out: Path, **kw):
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
+    from lerobot_ariel.online.config import FinetuneConfig
+
+    cfg = FinetuneConfig(env=ArielWidowXEnvConfig(task="duck_in_box"), output_dir=out, **kw)
+    cfg.policy = PreTrainedConfig.from_pretrained(policy_dir)
+    cfg.policy.pretrained_path = policy_dir
+    return cfg
+
+
+def test_direction_switches_only_on_success_and_external_resets_every_n(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    wins = {2, 3, 4, 9, 10, 17, 18, 19, 20, 21, 22, 23, 24, 25}
+    env = ScheduledEnv(lambda trial, d: trial in wins)
+    cfg = _config(policy_dir, tmp_path / "run", total_trials=31, external_reset_every=7, trajectory_length=3,
+                  warmup_trajectories=5, updates_per_trajectory=1, batch_size=8, eval_episodes=0, eval_every=10,
+                  dataset_flush_every=4, cem=CEMSettings(refit_every=10, window=25, min_successes=2))  # fmt: skip
+    ft = Finetuner(cfg, env=env)
+    st = ft.run(progress=False)
+    hist = st.history
+    assert [h["trial"] for h in hist] == list(range(31))
+    for a, b in zip(hist, hist[1:], strict=False):
+        switched = a["direction"] != b["direction"]
+        assert switched == a["success"], (a, b)
+    assert st.scheduled_resets == env.external == math.ceil(31 / 7) == 5
+    assert [h["trial"] for h in hist if h["external_reset"]] == [0, 7, 14, 21, 28]
+    # CEM refits happen only after every 10th trajectory of a direction, and only with >= 2 successes in its window
+    for d in ("forward", "backward"):
+        rows = [h for h in hist if h["direction"] == d]
+        for k, h in enumerate(rows, start=1):
+            n_succ = sum(r["success"] for r in rows[:k])
+            assert h["refit"] == (k % 10 == 0 and n_succ >= 2), (d, k, h)
+    assert st.updates == sum(cfg.updates_per_trajectory for t in range(31) if t >= cfg.warmup_trajectories)
+    # every trajectory, with its z and direction, is in the online LeRobotDataset
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/x", root=tmp_path / "run" / "online_data")
+    assert ds.meta.total_episodes == 31 and ds.meta.total_frames == 31 * 3
+    assert "observation.task_embedding" in ds.meta.features and "direction" in ds.meta.features
+    directions = np.asarray(ds.hf_dataset.data.column("direction")).reshape(-1)[::3]
+    assert list(directions) == [int(h["direction"] == "backward") for h in hist]
+    assert not list((tmp_path / "run" / "online_data_pending").glob("*.npz"))
+
+
+def test_online_buffer_keeps_uint8_images_without_duplicate_next_observations():
+    from lerobot_ariel.online.buffer import OnlineBuffer, to_policy_batch
+
+    shapes = {"observation.images.top": (48, 48, 3), "observation.state": (16,), "action": (7,)}
+    buf = OnlineBuffer(shapes, z_dim=4, capacity=8)
+    T = 40
+    frames = {
+        "observation.images.top": np.broadcast_to(np.arange(T, dtype=np.uint8)[:, None, None, None], (T, 48, 48, 3)),
+        "observation.state": np.arange(T, dtype=np.float32)[:, None].repeat(16, 1),
+        "action": np.zeros((T, 7), np.float32),
+        "next.reward": np.zeros(T, np.float32),
+        "next.done": np.r_[np.zeros(T - 1, bool), True],
+    }  # fmt: skip
+    buf.add_trajectory(frames, np.ones(4), backward=False)
+    buf.add_trajectory(frames, np.zeros(4), backward=True)
+    assert buf._arrays["observation.images.top"].dtype == np.uint8
+    assert len(buf) == 2 * T and buf.num_transitions == 2 * (T - 1)  # last frames have no successor
+    per_transition = buf.nbytes / len(buf)
+    assert per_transition < 48 * 48 * 3 + 200  # one image per frame, not two
+    sample = buf.sample(256, np.random.default_rng(0))
+    s, s2 = sample["observation.state"][:, 0], sample["next.observation.state"][:, 0]
+    assert np.array_equal(s2, s + 1)  # s' is the next frame of the same trajectory
+    assert np.array_equal(sample["next.observation.images.top"][:, 0, 0, 0], s2.astype(np.uint8))
+    batch = to_policy_batch([sample], ["observation.images.top", "observation.state"])
+    assert batch["observation.images.top"].shape == (256, 2, 3, 48, 48)
+    assert float(batch["observation.images.top"].max()) <= 1.0
+
+
+# ---- the CLI, for real ---------------------------------------------------------------------------
+def _ft_args(policy_dir, prior, out, *extra):
+    return [
+        f"--policy.path={policy_dir}", "--env.type=ariel_widowx", "--env.task=duck_in_box", f"--prior.root={prior}",
+        f"--output_dir={out}", "--trajectory_length=10", "--warmup_trajectories=2", "--updates_per_trajectory=2",
+        "--batch_size=16", *extra,
+    ]  # fmt: skip
+
+
+def test_end_to_end_cli_then_lerobot_eval_on_the_final_policy(offline, tmp_path):
+    prior, policy_dir = offline
+    out = tmp_path / "ft"
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, out, "--total_trials=8", "--eval_every=4",
+                                              "--eval_episodes=1", "--external_reset_every=3"))  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "| before |" in res.stdout and "| after |" in res.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials"] == 8 and summary["scheduled_resets"] == 3
+    assert summary["target_task"] == "put the duck in the box"
+    for name in ("success.png", "interventions.png", "metrics.jsonl", "loop_state.json"):
+        assert (out / name).stat().st_size > 0, name
+    evals = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [e["trial"] for e in evals if e["kind"] == "eval"] == [0, 4, 8]
+    final = out / "final" / "pretrained_model"
+    config = json.loads((final / "config.json").read_text())
+    assert set(config["task_embeddings"]) == {"put the duck in the box", "take the duck out of the box"}
+    res = run_cli(
+        "lerobot-eval", f"--policy.path={final}", "--policy.device=cpu", "--env.type=ariel_widowx",
+        "--env.task=duck_in_box", "--env.obs_type=state", "--env.episode_length=5", "--eval.n_episodes=1",
+        "--eval.batch_size=1", f"--output_dir={tmp_path / 'eval'}",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert "pc_success" in json.dumps(info)
+
+
+def test_sigkill_mid_training_then_resume_keeps_every_trajectory(offline, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_ariel.online.recorder import TrajectoryRecorder
+
+    prior, policy_dir = offline
+    out = tmp_path / "ft"
+    args = _ft_args(policy_dir, prior, out, "--total_trials=24", "--eval_every=8", "--eval_episodes=0",
+                    "--external_reset_every=5", "--dataset_flush_every=3")  # fmt: skip
+    exe = str(Path(sys.executable).with_name("ariel-finetune"))
+    proc = subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    state_file = out / "loop_state.json"
+    deadline = time.time() + 300
+    trial = 0
+    while time.time() < deadline and proc.poll() is None:
+        if state_file.exists():
+            try:
+                trial = json.loads(state_file.read_text())["trial"]
+            except (json.JSONDecodeError, KeyError):
+                trial = 0
+            if trial >= 11:  # past the checkpoint at 8, with trajectories pending
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+    rec = TrajectoryRecorder.__new__(TrajectoryRecorder)  # read what is on disk, as the resumed run will
+    rec.root, rec.repo_id = out / "online_data", "local/x"
+    rec.pending_dir = out / "online_data_pending"
+    rec._recover()
+    before = [z for _, z, *_ in rec.trajectories(["observation.state", "observation.environment_state"])]
+    assert len(before) >= 11
+
+    res = run_cli("ariel-finetune", *args, "--resume=true")
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert f"resumed at trial {len(before)}" in res.stdout
+    state = json.loads(state_file.read_text())
+    assert state["trial"] == 24 and [h["trial"] for h in state["history"]] == list(range(24))
+    assert state["scheduled_resets"] == math.ceil(24 / 5)
+    assert state["unscheduled_resets"] >= 1  # the scene was set up again after the crash
+    ds = LeRobotDataset("local/x", root=out / "online_data")
+    assert ds.meta.total_episodes == 24
+    z = np.asarray(ds.hf_dataset.data.column("observation.task_embedding").combine_chunks().flatten())
+    z = z.reshape(24, 10, -1)[:, 0]
+    assert np.allclose(z[: len(before)], np.stack(before))  # nothing completed before the kill was lost
+    assert not list((out / "online_data_pending").glob("*.npz"))
+
+
+def test_bad_inputs_give_one_clear_error(offline, tmp_path):
+    prior, policy_dir = offline
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "a")[1:], "--total_trials=1")
+    assert res.returncode != 0 and "--policy.path" in res.stderr
+    bad_task = [a if not a.startswith("--env.task") else "--env.task=duck_out_of_box" for a in
+                _ft_args(policy_dir, prior, tmp_path / "b")]  # fmt: skip
+    res = run_cli("ariel-finetune", *bad_task, "--total_trials=1")
+    assert res.returncode != 0 and "backward task" in res.stderr and "duck_in_box" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "c"), "--resume=true")
+    assert res.returncode != 0 and "nothing to resume" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
+    assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
