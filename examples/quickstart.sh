@@ -1,7 +1,36 @@
 #!/usr/bin/env bash
-# The README's main job on the embedded default: set up .venv (if needed), then run the scripted
-# policy reset-free in the simulator and write a video of it to outputs/demo/.
+# The README's main job on the embedded default (local data, the sim, CPU), end to end with the stock CLIs:
+#   1. collect a small multi-task prior dataset with the noisy, sometimes-wrong scripted policy (reset-free),
+#   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe, shortened),
+#   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings),
+#   4. print the before/after table (episodic success of the target task and its reset task).
+# Everything lands in outputs/quickstart/ (removed first). Set QUICK_* to scale it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash .ci/setup.sh
-.venv/bin/ariel-demo --trials 8 --output outputs/demo/scripted_reset_free.gif "$@"
+export HF_HUB_OFFLINE=1
+
+OUT=outputs/quickstart
+TRAJ=${QUICK_TRAJECTORIES:-60}      # per training task (16 tasks x 30 steps each)
+STEPS=${QUICK_TRAIN_STEPS:-1500}    # lerobot-train steps at batch 1024
+TRIALS=${QUICK_TRIALS:-160}         # online trials of 40 steps
+TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
+rm -rf "$OUT"
+mkdir -p "$OUT"
+start=$(date +%s)
+
+echo "== 1/3 prior data: ariel-collect ($TRAJ trajectories per task)"
+.venv/bin/ariel-collect --root "$OUT/prior" --repo-id local/quickstart_prior --trajectories-per-task "$TRAJ" \
+  --no-images --no-align-yaw --next-observations --noise 0.1 --wrong-place-prob 0.5 --workers 2 | tail -n 3
+
+echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps)"
+.venv/bin/lerobot-train --config_path=configs/recipes/offline_state_cpu.json --dataset.repo_id=local/quickstart_prior \
+  --dataset.root="$OUT/prior" --output_dir="$OUT/offline" --steps="$STEPS" --save_freq="$STEPS" --log_freq=250 \
+  2>&1 | grep -E "step:|Training|Start" | tail -n 4
+
+echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40)"
+.venv/bin/ariel-finetune --policy.path="$OUT/offline/checkpoints/last/pretrained_model" --env.type=ariel_widowx \
+  --env.task="$TARGET" --prior.root="$OUT/prior" --output_dir="$OUT/finetune" --total_trials="$TRIALS" \
+  --external_reset_every=40 --warmup_trajectories=20 --eval_every=40 --eval_episodes=10
+
+echo "done in $(( ($(date +%s) - start) / 60 )) min; plots: $OUT/finetune/success.png, $OUT/finetune/interventions.png"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset_schema import DONE, REWARD, features, image_key, write_task_table
+from .dataset_schema import DONE, REWARD, features, image_key, next_key, write_task_table
 from .envs.widowx_env import CAMERA, WidowXPickPlaceEnv
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .tasks import TaskError, default_registry
@@ -41,6 +41,8 @@ class CollectionConfig:
     use_videos: bool = False
     with_images: bool = True  # False: state-only data (no camera), for state-based training
     align_yaw: bool = True  # False: the paper's scripted policy, which never turns the gripper
+    next_observations: bool = False  # also store s' of the state keys (observation.next_*)
+    wrong_place_prob: float = 0.0  # fraction of trajectories that carry the object to the wrong place
 
     @property
     def cameras(self) -> tuple[str, ...]:
@@ -92,7 +94,11 @@ def collect_pair(forward: str, cfg: CollectionConfig, dataset, seed: int, progre
     """Collect ``trajectories_per_task`` trajectories of ``forward`` and of its backward task."""
     obs_type = "pixels_state" if cfg.with_images else "state"
     env = WidowXPickPlaceEnv(task=forward, obs_type=obs_type, image_size=cfg.image_size, reset_free=True)
-    policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw), seed=seed)
+    policy = ScriptedPickPlacePolicy(
+        env,
+        ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob),
+        seed=seed,
+    )
     report = CollectionReport()
     backward = env.registry.tasks[forward].reverse
     counts = {forward: 0, backward: 0}
@@ -125,6 +131,14 @@ def collect_pair(forward: str, cfg: CollectionConfig, dataset, seed: int, progre
                         "action": action,
                         REWARD: np.array([reward], dtype=np.float32),
                         DONE: np.array([t == cfg.steps - 1]),
+                        **(
+                            {
+                                next_key("observation.state"): next_obs["agent_pos"],
+                                next_key("observation.environment_state"): next_obs["environment_state"],
+                            }
+                            if cfg.next_observations
+                            else {}
+                        ),
                         "task": env.task_description,
                     }
                 )
@@ -153,7 +167,7 @@ def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):
     return LeRobotDataset.create(
         repo_id=repo_id,
         fps=FPS,
-        features=features(cfg.image_size, cfg.cameras, cfg.use_videos),
+        features=features(cfg.image_size, cfg.cameras, cfg.use_videos, cfg.next_observations),
         root=root,
         robot_type=ROBOT_TYPE,
         use_videos=cfg.use_videos,

@@ -3,7 +3,9 @@
 Frame features: ``observation.images.<camera>`` (HxWx3, image or video), ``observation.state``
 (16-D robot state), ``observation.environment_state`` (object and container poses), ``action``
 (7-D), ``next.reward`` (0/1 after the action), ``next.done`` (True on the last frame of a
-trajectory), and the task string. One trajectory is one episode.
+trajectory), and the task string. One trajectory is one episode. Optionally (``ariel-collect
+--next-observations``) ``observation.next_state`` and ``observation.next_environment_state``, the
+state after the action, so that state-based training reads (s, s') from one row.
 
 ``meta/ariel_tasks.json`` maps every task string of the dataset to its direction, object,
 container and paired reverse task, so that any consumer can tell forward from backward tasks
@@ -29,7 +31,23 @@ def image_key(camera: str) -> str:
     return f"observation.images.{camera}"
 
 
-def features(image_size: int, cameras: tuple[str, ...] = ("top",), use_videos: bool = False) -> dict:
+NEXT_STATE_KEYS = ("observation.state", "observation.environment_state")
+
+
+def next_key(key: str) -> str:
+    """The column holding the observation after the action: ``observation.next_state`` etc.
+
+    An ``observation.`` key, so LeRobot's processors keep and normalise it like any state input."""
+    return key.replace("observation.", "observation.next_", 1)
+
+
+def is_next_key(key: str) -> bool:
+    return key.startswith("observation.next_")
+
+
+def features(
+    image_size: int, cameras: tuple[str, ...] = ("top",), use_videos: bool = False, next_observations: bool = False
+) -> dict:
     feats = {
         image_key(cam): {
             "dtype": "video" if use_videos else "image",
@@ -47,6 +65,9 @@ def features(image_size: int, cameras: tuple[str, ...] = ("top",), use_videos: b
             DONE: {"dtype": "bool", "shape": (1,), "names": None},
         }
     )
+    if next_observations:  # s' stored beside s: state-based training then needs no delta-index queries
+        for key in NEXT_STATE_KEYS:
+            feats[next_key(key)] = dict(feats[key])
     return feats
 
 

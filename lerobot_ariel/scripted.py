@@ -35,6 +35,10 @@ class ScriptedSettings:
     hover_height: float = 0.07  # above the table while approaching
     carry_height: float = 0.13  # above the table while carrying
     lifted_height: float = 0.05  # object centre above the table counts as lifted
+    # Sub-optimal data on purpose: the fraction of trajectories that carry the object to the wrong place
+    # (a forward trajectory to a free spot outside the container, a backward one back into the container).
+    # Behaviour cloning copies those mistakes; offline RL should learn to avoid them.
+    wrong_place_prob: float = 0.0
     align_yaw: bool = True  # turn the gripper so it closes across the object's narrow side
     yaw_tolerance: float = 0.15  # radians of yaw error allowed before descending
 
@@ -52,7 +56,9 @@ class ScriptedPickPlacePolicy:
         scene = self.env.scene
         self.phase = APPROACH
         self.release_steps = 0
-        if self.env.direction == "forward":
+        wrong = self.settings.wrong_place_prob > 0 and self.rng.random() < self.settings.wrong_place_prob
+        self.wrong_place = bool(wrong)
+        if (self.env.direction == "forward") != wrong:
             cpos, _ = scene.sim.pose(scene.container.uid)
             self.drop_xy = cpos[:2].copy()
         else:

@@ -28,6 +28,13 @@ def state_data(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def state_next_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "state_next"
+    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state_next", 1, "--no-images", "--next-observations")
+    return root
+
+
+@pytest.fixture(scope="module")
 def image_data(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("data") / "images"
     collect_tiny(root, "duck_in_bowl", 2, 6, "local/tiny_images")
@@ -87,6 +94,34 @@ def test_train_checkpoint_resume_and_eval_state_policy(state_data, tmp_path):
     res = _eval(model, tmp_path / "eval_bad", f"--env.task={TASK}", "--env.obs_type=pixels_agent_pos")
     assert res.returncode != 0
     assert "needs observation.environment_state" in res.stderr and "--env.obs_type=state" in res.stderr
+
+
+def test_next_observation_columns_train_and_eval(state_next_data, state_data, tmp_path):
+    from safetensors.torch import load_file
+
+    out = tmp_path / "train"
+    res = _train(state_next_data, out, "--policy.encoder=mlp", "--policy.next_observations=columns", "--batch_size=16",
+                 "--steps=4", "--save_freq=4")  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "critic_loss" in res.stderr + res.stdout
+    model = out / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((model / "config.json").read_text())
+    assert config["next_observations"] == "columns"
+    # s' is normalised with exactly the statistics of s
+    stats = load_file(next(model.glob("policy_preprocessor_step_*_normalizer_processor.safetensors")))
+    for key in ("observation.state", "observation.environment_state"):
+        nkey = key.replace("observation.", "observation.next_")
+        assert np.allclose(stats[f"{nkey}.mean"].numpy(), stats[f"{key}.mean"].numpy())
+        assert np.allclose(stats[f"{nkey}.std"].numpy(), stats[f"{key}.std"].numpy())
+    ev = tmp_path / "eval"
+    res = _eval(model, ev, f"--env.task={TASK}", "--env.obs_type=state")  # the env has no s' columns: not needed
+    assert res.returncode == 0, res.stderr[-3000:]
+    # columns asked for on data without them: one line, before training
+    res = _train(state_data, tmp_path / "bad", "--policy.encoder=mlp", "--policy.next_observations=columns",
+                 "--batch_size=4", "--steps=2")  # fmt: skip
+    assert res.returncode != 0
+    last = [ln for ln in res.stderr.strip().splitlines() if ln.strip()][-1]
+    assert "ariel-collect --next-observations" in last and not (tmp_path / "bad" / "checkpoints").exists()
 
 
 def test_train_and_eval_image_policy(image_data, tmp_path):
@@ -152,11 +187,11 @@ def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
 
 
 @pytest.mark.parametrize("recipe, data", [("offline_state_cpu.json", "state"), ("offline_image_gpu.json", "images")])
-def test_shipped_recipes_run_with_lerobot_train(recipe, data, state_data, image_data, tmp_path):
+def test_shipped_recipes_run_with_lerobot_train(recipe, data, state_next_data, image_data, tmp_path):
     import lerobot_ariel.configs
 
     path = Path(lerobot_ariel.configs.__file__).parent / "recipes" / recipe
-    root = state_data if data == "state" else image_data
+    root = state_next_data if data == "state" else image_data
     out = tmp_path / "out"
     res = run_cli(
         "lerobot-train", f"--config_path={path}", f"--dataset.root={root}", f"--output_dir={out}",

@@ -31,6 +31,20 @@ def test_bellman_target_is_the_mean_of_the_target_critics_without_masking():
         bellman_target(r, q1n, q2n, 0.9, reduce="max")
 
 
+def test_bellman_target_clamped_to_the_return_range():
+    from lerobot_ariel.policies.ariel import ARIELConfig
+
+    r = torch.tensor([0.0, 1.0, 1.0])
+    q1n, q2n = torch.tensor([-5.0, 10.0, 100.0]), torch.tensor([-5.0, 10.0, 100.0])
+    hi = 1.0 / (1.0 - 0.9666)  # 29.94: the largest discounted sum of 0/1 rewards
+    assert ARIELConfig().value_range() == pytest.approx((0.0, hi))
+    assert ARIELConfig(clip_target=False).value_range() is None
+    # -4.833 -> 0 ; 1 + 9.666 = 10.666 stays ; 1 + 96.66 -> 29.94
+    torch.testing.assert_close(
+        bellman_target(r, q1n, q2n, 0.9666, value_range=(0.0, hi)), torch.tensor([0.0, 10.666, hi])
+    )
+
+
 def test_critic_loss_sums_both_critics():
     target = torch.tensor([1.0, 2.0])
     # critic 1 errors (0, 1) -> 0.5 ; critic 2 errors (2, -2) -> 4

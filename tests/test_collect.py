@@ -71,6 +71,38 @@ def test_state_only_collection_with_the_papers_scripted_policy(tmp_path):
     assert no_turn < 0.1 < turn
 
 
+def test_next_observation_columns_hold_the_following_frame(tmp_path):
+    kw = dict(repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=2, steps=6)
+    ds = _RecordingDataset()
+    collect_pair("cube_in_box", CollectionConfig(**kw, with_images=False, next_observations=True), ds, seed=2)
+    for ep in ds.episodes:
+        for f, g in zip(ep, ep[1:], strict=False):
+            for key in ("observation.state", "observation.environment_state"):
+                assert np.array_equal(f[key.replace("observation.", "observation.next_")], g[key])
+        assert "observation.next_state" in ep[-1]  # the last frame keeps its real s' too
+
+
+def test_wrong_place_trajectories_fail_on_purpose():
+    from lerobot_ariel.envs.widowx_env import WidowXPickPlaceEnv
+    from lerobot_ariel.scripted import ScriptedPickPlacePolicy, ScriptedSettings
+
+    env = WidowXPickPlaceEnv(task="lego_on_plate", obs_type="state")
+    try:
+        results = {}
+        for prob in (0.0, 1.0):
+            policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=0.0, wrong_place_prob=prob), seed=0)
+            wins = 0
+            for ep in range(6):
+                env.reset(seed=ep)
+                policy.reset()
+                assert policy.wrong_place == (prob == 1.0)
+                wins += any(env.step(policy())[1] > 0 for _ in range(30))
+            results[prob] = wins / 6
+        assert results[0.0] >= 0.8 and results[1.0] == 0.0
+    finally:
+        env.close()
+
+
 def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
     root = tmp_path / "prior"
     res = collect_tiny(root, "duck_in_bowl", trajectories=2, steps=6)
@@ -121,6 +153,8 @@ def test_ariel_collect_bad_input_leaves_data_alone(tmp_path):
     assert res.returncode == 2 and "unknown task 'put the duck in the sink'" in res.stderr
     res = _cli("--root", str(tmp_path / "new"), "--steps", "0")
     assert res.returncode == 2 and "--steps must be at least 1" in res.stderr
+    res = _cli("--root", str(tmp_path / "new"), "--wrong-place-prob", "1.5")
+    assert res.returncode == 2 and "--wrong-place-prob must be in [0, 1]" in res.stderr
     assert not (tmp_path / "new").exists()
 
 

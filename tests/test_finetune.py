@@ -298,3 +298,23 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "nothing to resume" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
     assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
+
+
+def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path):
+    from lerobot_ariel.online.config import DatasetSpec
+    from lerobot_ariel.online.finetune import FinetuneError, Finetuner
+
+    prior, policy_dir = offline
+    cfg = _config(policy_dir, tmp_path / "run", prior=DatasetSpec(root=prior), demos=DatasetSpec(root=prior),
+                  eval_episodes=0)  # fmt: skip
+    ft = Finetuner(cfg, env=ScheduledEnv(lambda t, d: False))
+    q_f, q_b = ft.cem["forward"], ft.cem["backward"]
+    demo_task = ft.tasks.index("put the duck in the bowl")
+    assert len(q_f.weights) == 1 and np.argmax(q_f.means[0]) == demo_task and q_f.means[0].max() == 1.0
+    assert len(q_b.weights) == len(ft.tasks)  # the reset skill still starts from every prior task
+    assert ft.prior_batch == round(0.3 * cfg.batch_size)
+    other = tmp_path / "other_demos"
+    collect_tiny(other, "lego_on_plate", 1, 3, "local/other_demos", 1, "--no-images")
+    cfg = _config(policy_dir, tmp_path / "run2", demos=DatasetSpec(root=other), eval_episodes=0)
+    with pytest.raises(FinetuneError, match="not among the policy's tasks"):
+        Finetuner(cfg, env=ScheduledEnv(lambda t, d: False))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..dataset_schema import DONE, REWARD
+from ..dataset_schema import DONE, REWARD, next_key
 from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
 from ..replay import TransitionStore
 
@@ -107,20 +107,26 @@ def prior_sample(store: TransitionStore, batch_size: int, rng: np.random.Generat
     return out
 
 
-def to_policy_batch(parts: list[dict[str, np.ndarray]], obs_keys: list[str]) -> dict[str, torch.Tensor]:
-    """Concatenate sampled parts into the (s, s') batch layout lerobot-train gives the ariel policy."""
+def to_policy_batch(
+    parts: list[dict[str, np.ndarray]], obs_keys: list[str], next_columns: bool = False
+) -> dict[str, torch.Tensor]:
+    """Concatenate sampled parts into the batch layout lerobot-train gives the ariel policy: (s, s') on every
+    observation key, or (``next_columns``, state-only policies) s on the key and s' on ``observation.next_*``."""
     batch: dict[str, torch.Tensor] = {}
     n = sum(len(p[REWARD]) for p in parts)
     for key in obs_keys:
         s = np.concatenate([p[key] for p in parts])
         s2 = np.concatenate([p[f"next.{key}"] for p in parts])
+        if next_columns:
+            batch[key], batch[next_key(key)] = torch.from_numpy(s), torch.from_numpy(s2)
+            continue
         x = torch.from_numpy(np.stack([s, s2], 1))
         if key.startswith("observation.images."):
             x = x.permute(0, 1, 4, 2, 3).float().div_(255.0)  # (B, 2, 3, H, W) in [0, 1], as LeRobot loads
         batch[key] = x
         batch[f"{key}_is_pad"] = torch.zeros(n, 2, dtype=torch.bool)
     z = torch.from_numpy(np.concatenate([p[TASK_EMBEDDING] for p in parts]))
-    batch[TASK_EMBEDDING] = torch.stack([z, z], 1)
+    batch[TASK_EMBEDDING] = z if next_columns else torch.stack([z, z], 1)
     batch[ACTION] = torch.from_numpy(np.concatenate([p[ACTION] for p in parts]))
     batch[REWARD] = torch.from_numpy(np.concatenate([p[REWARD] for p in parts]).astype(np.float32))
     batch[DONE] = torch.from_numpy(np.concatenate([p[DONE] for p in parts]))

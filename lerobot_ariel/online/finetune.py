@@ -299,7 +299,8 @@ class Finetuner:
             parts = [self.buffer.sample(online_batch, self.rng)] if online_batch else []
             if self.prior_batch:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
-            batch = self.pre(to_policy_batch(parts, self.obs_keys))
+            columns = self.policy.config.next_observations == "columns"
+            batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
             loss, info = self.policy.forward(batch)
             self.optimizer.zero_grad()
             loss.backward()
@@ -315,7 +316,10 @@ class Finetuner:
         return q.means[int(np.argmax(q.weights))].astype(np.float32)
 
     def evaluate(self) -> dict:
-        """Episodic evaluation (reset before every trial) of the forward and the backward controller."""
+        """Episodic evaluation (reset before every trial) of the forward and the backward controller.
+
+        Each episode's z is drawn from the direction's current mixture, as the controller is deployed, with
+        a generator of its own: the training random streams are left untouched."""
         env = self.eval_env
         result = {"trial": self.state.trial, "updates": self.state.updates}
         if env is None or not self.cfg.eval_episodes:
@@ -323,13 +327,14 @@ class Finetuner:
         was_training = self.policy.training
         self.policy.eval()
         torch_rng = torch.get_rng_state()
+        rng = np.random.default_rng([self.cfg.seed, 7919, self.state.trial])
         try:
             for d in (FORWARD, BACKWARD):
                 env.set_direction(d)
                 wins = 0
                 for e in range(self.cfg.eval_episodes):
                     obs = env.external_reset(seed=10_000 + e)
-                    _, rewards = self.rollout(env, obs, self.deployed_z(d), explore=False)
+                    _, rewards = self.rollout(env, obs, self.cem[d].sample(rng), explore=False)
                     wins += int(env.end_trial(rewards))
                 result[f"{d}_success"] = wins / self.cfg.eval_episodes
         finally:

@@ -39,6 +39,19 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the paper's scripted policy: never turn the gripper to the object's narrow side (fewer grasps)",
     )
+    ap.add_argument(
+        "--wrong-place-prob",
+        type=float,
+        default=0.0,
+        help="fraction of trajectories that carry the object to the wrong place (sub-optimal data that "
+        "offline RL should improve on)",
+    )
+    ap.add_argument(
+        "--next-observations",
+        action="store_true",
+        help="also store the state after each action (observation.next_*): state-based lerobot-train then "
+        "reads (s, s') from one row, ~8x faster (--policy.next_observations=columns)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     return ap
 
@@ -51,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, name) < 1:
             print(f"ariel-collect: error: --{name.replace('_', '-')} must be at least 1", file=sys.stderr)
             return 2
+    if not 0.0 <= args.wrong_place_prob <= 1.0:
+        print("ariel-collect: error: --wrong-place-prob must be in [0, 1]", file=sys.stderr)
+        return 2
     registry = default_registry()
     tasks = registry.names(split="train", direction="forward") if args.tasks == "train" else args.tasks.split(",")
     import datasets
@@ -71,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         use_videos=args.video,
         with_images=not args.no_images,
         align_yaw=not args.no_align_yaw,
+        next_observations=args.next_observations,
+        wrong_place_prob=args.wrong_place_prob,
     )
     try:
         report = collect(cfg)

@@ -37,7 +37,9 @@ def bellman_target(
     done: torch.Tensor | None = None,
     reduce: str = "mean",
     mask_terminals: bool = False,
+    value_range: tuple[float, float] | None = None,
 ) -> torch.Tensor:
+    """``value_range`` (lo, hi): clamp the target into the values a discounted return can take."""
     if reduce == "mean":
         q_next = 0.5 * (q1_next + q2_next)
     elif reduce == "min":
@@ -48,7 +50,10 @@ def bellman_target(
         if done is None:
             raise ValueError("mask_terminals=True needs done flags")
         q_next = q_next * (1.0 - done.float())
-    return (reward + gamma * q_next).detach()
+    target = reward + gamma * q_next
+    if value_range is not None:
+        target = target.clamp(value_range[0], value_range[1])
+    return target.detach()
 
 
 def critic_loss(

@@ -19,6 +19,7 @@ from lerobot.optim import AdamConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 TASK_EMBEDDING = "observation.task_embedding"
+NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
 
@@ -78,12 +79,22 @@ class ARIELConfig(PreTrainedConfig):
     alpha: float = 0.0  # entropy bonus in the target; the paper uses none
     target_reduce: str = "mean"  # "mean" of both target critics (paper/original) or "min" (rlkit)
     mask_terminals: bool = False  # the original never masks: its env does not end episodes
+    # Rewards lie in reward_range (sparse 0/1), so a discounted return lies in reward_range / (1 - discount);
+    # clip_target clamps the Bellman target there. Not in the paper: without it the critics' overestimation
+    # of the actor's out-of-data actions fed on itself on our scripted data (mean Q 16,599 after 5k updates).
+    clip_target: bool = True
+    reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
     # The original does not clip. lerobot-train clips one joint norm over actor and critics, which
     # couples their updates: leave it at 0 unless you need it.
     grad_clip_norm: float = 0.0
     batch_size_per_task: int = 64
     meta_batch_size: int = 8
+
+    # Where s' comes from: "delta" (LeRobot's delta indices: every observation key holds [s, s']) or
+    # "columns" (observation.next_* columns, ariel-collect --next-observations; state-only policies):
+    # one dataset row per sample instead of three queries, ~8x faster loading on CPU.
+    next_observations: str = "delta"
 
     # Action selection: the mean by default (evaluation); sampling for exploration.
     sample_actions: bool = False
@@ -96,6 +107,12 @@ class ARIELConfig(PreTrainedConfig):
             raise ARIELConfigError(
                 f"policy.target_reduce must be one of {TARGET_REDUCTIONS}, got {self.target_reduce!r}"
             )
+        if self.next_observations not in NEXT_OBSERVATIONS:
+            raise ARIELConfigError(
+                f"policy.next_observations must be one of {NEXT_OBSERVATIONS}, got {self.next_observations!r}"
+            )
+        if len(self.reward_range) != 2 or self.reward_range[0] > self.reward_range[1]:
+            raise ARIELConfigError(f"policy.reward_range must be [low, high], got {self.reward_range}")
         if not 0.0 <= self.discount < 1.0:
             raise ARIELConfigError(f"policy.discount must be in [0, 1), got {self.discount}")
         if self.beta <= 0:
@@ -116,8 +133,8 @@ class ARIELConfig(PreTrainedConfig):
 
     # s and s' for every observation key; r and done are per frame.
     @property
-    def observation_delta_indices(self) -> list[int]:
-        return [0, 1]
+    def observation_delta_indices(self) -> list[int] | None:
+        return [0, 1] if self.next_observations == "delta" else None
 
     @property
     def action_delta_indices(self) -> None:
@@ -137,6 +154,12 @@ class ARIELConfig(PreTrainedConfig):
     def get_scheduler_preset(self) -> None:
         return None
 
+    def value_range(self) -> tuple[float, float] | None:
+        if not self.clip_target:
+            return None
+        lo, hi = self.reward_range
+        return lo / (1.0 - self.discount), hi / (1.0 - self.discount)
+
     @property
     def num_tasks(self) -> int:
         return len(self.tasks)
@@ -153,7 +176,7 @@ class ARIELConfig(PreTrainedConfig):
     def state_keys(self) -> list[str]:
         """The vector observations the networks take, in concatenation order."""
         feats = self.input_features or {}
-        if self.encoder == "mlp":
+        if self.encoder == "mlp":  # (observation.next_* columns are s', not inputs)
             return [k for k in (OBS_STATE, OBS_ENV_STATE) if k in feats]
         return [OBS_STATE] if self.use_robot_state and OBS_STATE in feats else []
 
@@ -161,6 +184,11 @@ class ARIELConfig(PreTrainedConfig):
         feats = self.input_features or {}
         if self.action_feature is None:
             raise ARIELConfigError("the ariel policy needs an 'action' feature")
+        if self.next_observations == "columns" and self.encoder != "mlp":
+            raise ARIELConfigError(
+                "policy.next_observations=columns is for state-only policies (--policy.encoder=mlp); "
+                "image policies take s' through delta indices"
+            )
         if self.encoder == "cnn":
             key = self.camera_key
             if key is None or key not in feats:

@@ -20,7 +20,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor
 
-from ...dataset_schema import read_task_table
+from ...dataset_schema import next_key, read_task_table
 from . import awac_losses as L
 from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
@@ -141,6 +141,7 @@ class ARIELPolicy(PreTrainedPolicy):
                 done,
                 reduce=cfg.target_reduce,
                 mask_terminals=cfg.mask_terminals,
+                value_range=cfg.value_range(),
             )
 
         # Each critic encodes s once (one random crop) for both Q(s, a_data) and V(s) = Q(s, mu(s)).
@@ -231,10 +232,20 @@ class ARIELPolicy(PreTrainedPolicy):
     def _inputs(self, batch: dict, step: int | None) -> tuple[Tensor | None, Tensor]:
         """(image, flat inputs) at time ``step`` of (s, s') batches, or of a plain batch when None."""
         parts = []
+        columns = step == 1 and self.config.next_observations == "columns"
         for key in self.state_keys:
-            if key not in batch:
-                raise ARIELConfigError(self._needs_msg(key))
-            x = self._at(batch[key], step, 1)
+            if columns:  # s' from its own column, normalised by the preprocessor with s's statistics
+                nkey = next_key(key)
+                if nkey not in batch:
+                    raise ARIELConfigError(
+                        f"the batch has no {nkey!r}: policy.next_observations=columns needs data collected with "
+                        "ariel-collect --next-observations (or use --policy.next_observations=delta)"
+                    )
+                x = batch[nkey]
+            else:
+                if key not in batch:
+                    raise ARIELConfigError(self._needs_msg(key))
+                x = self._at(batch[key], step, 1)
             parts.append(x.float().clamp(-self.config.state_clip, self.config.state_clip))
         parts.append(self.task_vectors(batch, step))
         image = None
@@ -262,6 +273,8 @@ class ARIELPolicy(PreTrainedPolicy):
         return x
 
     def _has_next(self, batch: dict) -> Tensor:
+        if self.config.next_observations == "columns":  # every row holds its real s'
+            return torch.ones(self._batch_size(batch), dtype=torch.bool, device=self._device())
         keys = [k for k in [*self.state_keys, self.camera_key] if k is not None and f"{k}_is_pad" in batch]
         if not keys:
             return torch.ones(self._batch_size(batch), dtype=torch.bool, device=self._device())
@@ -300,6 +313,13 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
             raise ARIELConfigError(
                 f"dataset {meta.repo_id} has actions in [{lo:.3g}, {hi:.3g}]: the ariel actor's mean is tanh-bounded "
                 "to [-1, 1]; rescale the actions to [-1, 1]"
+            )
+    if config.next_observations == "columns":
+        missing = [next_key(k) for k in config.state_keys() if next_key(k) not in meta.features]
+        if missing:
+            raise ARIELConfigError(
+                f"dataset {meta.repo_id} has no {' or '.join(missing)}: policy.next_observations=columns needs "
+                "data collected with ariel-collect --next-observations (or use --policy.next_observations=delta)"
             )
     tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
     if not config.tasks:

@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
 
+from ...dataset_schema import next_key
 from .configuration_ariel import ARIELConfig
 
 
@@ -24,4 +25,10 @@ def make_ariel_pre_post_processors(
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
+    if dataset_stats is not None:
+        # s' columns (observation.next_*) are normalised exactly like s, not with their own (shifted) stats
+        dataset_stats = dict(dataset_stats)
+        for key in config.state_keys():
+            if key in dataset_stats and next_key(key) in (config.input_features or {}):
+                dataset_stats[next_key(key)] = dataset_stats[key]
     return make_default_pre_post_processors(config, dataset_stats, normalizer_device=config.device)
