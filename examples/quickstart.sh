@@ -26,7 +26,8 @@ echo "== 1/3 prior data: ariel-collect ($TRAJ trajectories per task)"
 echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps)"
 .venv/bin/lerobot-train --config_path=configs/recipes/offline_state_cpu.json --dataset.repo_id=local/quickstart_prior \
   --dataset.root="$OUT/prior" --output_dir="$OUT/offline" --steps="$STEPS" --save_freq="$STEPS" --log_freq=250 \
-  2>&1 | grep -E "step:|Training|Start" | tail -n 4
+  > "$OUT/train.log" 2>&1 || { tail -n 20 "$OUT/train.log"; exit 1; }
+echo "trained: $OUT/offline/checkpoints/last/pretrained_model (log: $OUT/train.log)"
 
 echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40)"
 .venv/bin/ariel-finetune --policy.path="$OUT/offline/checkpoints/last/pretrained_model" --env.type=ariel_widowx \

@@ -38,6 +38,8 @@ def finetune(cfg: FinetuneConfig):
 
 def main():
     logging.basicConfig(level=logging.WARNING)
+    # LeRobot warns about a missing video decoder each time a dataset is opened; online data has no video
+    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
     import datasets
 
     import lerobot_ariel  # noqa: F401 - registers the env and policy types with draccus
