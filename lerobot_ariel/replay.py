@@ -88,6 +88,28 @@ def _decode(column) -> np.ndarray:
     return out
 
 
+def frames_table(ds):
+    """The arrow table behind a LeRobotDataset, in frame-index order."""
+    table = ds.hf_dataset.data
+    table = getattr(table, "table", table)  # the pyarrow table inside datasets' wrapper
+    order = np.argsort(np.asarray(table.column("index")))
+    if not np.array_equal(order, np.arange(len(order))):
+        table = table.take(order)
+    return table
+
+
+def column_array(table, key: str) -> np.ndarray:
+    """One column as (N, ...) numpy: images decoded to uint8 HxWx3, vectors and scalars as (N, D)."""
+    import pyarrow as pa
+
+    if key.startswith("observation.images."):
+        return _decode(table.column(key))
+    arr = table.column(key).combine_chunks()
+    if pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+        arr = arr.flatten()
+    return np.asarray(arr).reshape(len(table), -1)
+
+
 def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> TransitionStore:
     """Open the dataset with LeRobot, then bring its columns into memory in bulk."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -100,18 +122,11 @@ def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> T
     cams = [k for k, v in feats.items() if k.startswith("observation.images.")]
     if any(feats[k]["dtype"] == "video" for k in cams):
         raise ValueError(f"{root}: video features are not supported by the in-memory store yet; collect with images")
-    table = ds.hf_dataset.data  # arrow table behind LeRobot's dataset, in index order
-    order = np.argsort(np.asarray(table.column("index")))
-    if not np.array_equal(order, np.arange(len(order))):
-        table = table.take(order)
+    table = frames_table(ds)
     episode = np.asarray(table.column("episode_index"))
-    numeric = {
-        k: np.asarray(table.column(k).combine_chunks().flatten(), dtype=np.float32).reshape(len(episode), -1)
-        for k in NUMERIC
-        if k in feats
-    }
+    numeric = {k: column_array(table, k).astype(np.float32) for k in NUMERIC if k in feats}
     store = TransitionStore(
-        images={k: _decode(table.column(k)) for k in cams},
+        images={k: column_array(table, k) for k in cams},
         numeric=numeric,
         reward=np.asarray(table.column(REWARD), dtype=np.float32).reshape(-1),
         done=np.asarray(table.column(DONE)).reshape(-1).astype(bool),

@@ -358,8 +358,9 @@ class Finetuner:
                 self.logger.log("train", row, st.trial)
                 if st.trial % cfg.eval_every == 0 or st.trial == cfg.total_trials:
                     self._log_eval(self.evaluate())
-                    self.save_checkpoint()
-                self._save_loop_state()
+                    self.save_checkpoint()  # writes the loop state too
+                else:
+                    self._save_loop_state()
                 bar.update(1)
                 fwd, bwd = (f"{st.successes[d]}/{st.attempts[d]}" for d in (FORWARD, BACKWARD))
                 bar.set_postfix(dir=st.direction[0], fwd=fwd, bwd=bwd, resets=st.interventions)

@@ -23,12 +23,7 @@ def plot_run(state, out: Path) -> list[Path]:
         ax.plot(trials, [e["backward_success"] for e in evals], "s--", label="backward (reset task)")
         ax.set(xlabel="training trials", ylabel="episodic success", ylim=(-0.05, 1.05),
                title="ARIEL online fine-tuning: deployed policy")  # fmt: skip
-        ax.grid(alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        paths.append(out / "success.png")
-        fig.savefig(paths[-1], dpi=120)
-        plt.close(fig)
+        paths.append(_save(plt, fig, ax, out / "success.png"))
     if state.history:
         fig, ax = plt.subplots(figsize=(6, 3.5))
         trials = np.array([h["trial"] + 1 for h in state.history])
@@ -36,10 +31,14 @@ def plot_run(state, out: Path) -> list[Path]:
         fwd = np.cumsum([h["success"] and h["direction"] == "forward" for h in state.history])
         ax.plot(trials, fwd, label="forward successes (training)")
         ax.set(xlabel="training trials", ylabel="count", title="Interventions vs. autonomous successes")
-        ax.grid(alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        paths.append(out / "interventions.png")
-        fig.savefig(paths[-1], dpi=120)
-        plt.close(fig)
+        paths.append(_save(plt, fig, ax, out / "interventions.png"))
     return paths
+
+
+def _save(plt, fig, ax, path: Path) -> Path:
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

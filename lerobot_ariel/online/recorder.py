@@ -143,28 +143,16 @@ def load_pending(path: Path):
 
 
 def read_dataset_trajectories(root: Path, repo_id: str, obs_keys: list[str]):
-    import pyarrow as pa
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from ..replay import _decode
+    from ..replay import column_array, frames_table
 
-    ds = LeRobotDataset(repo_id, root=root)
-    table = ds.hf_dataset.data
-    table = getattr(table, "table", table)  # the pyarrow table behind datasets' wrapper
-    order = np.argsort(np.asarray(table.column("index")))
-    if not np.array_equal(order, np.arange(len(order))):
-        table = table.take(order)
+    table = frames_table(LeRobotDataset(repo_id, root=root))
     episode = np.asarray(table.column("episode_index"))
-
-    def col(k):
-        if k.startswith("observation.images."):
-            return _decode(table.column(k))
-        arr = table.column(k).combine_chunks()
-        if pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
-            arr = arr.flatten()
-        return np.asarray(arr).reshape(len(episode), -1)
-
-    cols = {k: col(k) for k in [*obs_keys, "action", REWARD, DONE, TASK_EMBEDDING, DIRECTION, EXTERNAL_RESET]}
+    cols = {
+        k: column_array(table, k)
+        for k in [*obs_keys, "action", REWARD, DONE, TASK_EMBEDDING, DIRECTION, EXTERNAL_RESET]
+    }
     for ep in np.unique(episode):
         sl = np.flatnonzero(episode == ep)
         frames = {k: cols[k][sl] for k in [*obs_keys, "action"]}

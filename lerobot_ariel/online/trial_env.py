@@ -67,8 +67,8 @@ class TrialEnv(ABC):
         """Whether the trial succeeded (any step rewarded); a human-labelled source may override."""
         return any(r > 0 for r in rewards)
 
-    def close(self) -> None:  # noqa: B027 - optional hook: most worlds hold nothing to release
-        pass
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the world's resources (simulators, connections); nothing by default."""
 
 
 class SimTrialEnv(TrialEnv):
@@ -94,8 +94,7 @@ class SimTrialEnv(TrialEnv):
             task=self.forward_task, obs_type=obs_type, image_size=image_size, render_mode=None, registry=registry
         )
         self._seed = seed
-        self.env.reset(seed=seed)  # the first layout; the caller decides when to count resets
-        self.env.external_resets = 0
+        self.env.reset(seed=seed)  # the first layout (the fine-tuning loop counts interventions itself)
 
     def task_description(self, direction: str | None = None) -> str:
         name = self.forward_task if (direction or self.direction) == FORWARD else self.backward_task
@@ -121,13 +120,6 @@ class SimTrialEnv(TrialEnv):
 
     def needs_external_reset(self) -> str | None:
         return self.env.needs_external_reset()
-
-    def observe(self) -> dict[str, Any]:
-        return self.env._observation()
-
-    @property
-    def external_resets(self) -> int:
-        return self.env.external_resets
 
     def close(self) -> None:
         self.env.close()
@@ -205,7 +197,6 @@ class RobotTrialEnv(TrialEnv):
         self.to_robot_action = to_robot_action
         self.neutral_action = neutral_action
         self.prompt = prompt
-        self.external_resets = 0
 
     def _observe(self) -> dict[str, Any]:
         if not getattr(self.robot, "is_connected", True):
@@ -219,7 +210,6 @@ class RobotTrialEnv(TrialEnv):
     def external_reset(self, seed: int | None = None) -> dict[str, Any]:
         self.arm_reset()
         self.prompt(f"external reset: set the scene up for {self.task_description()!r}, then press Enter ")
-        self.external_resets += 1
         return self._observe()
 
     def arm_reset(self) -> dict[str, Any]:
