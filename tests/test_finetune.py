@@ -201,6 +201,56 @@ def test_online_buffer_keeps_uint8_images_without_duplicate_next_observations():
     assert float(batch["observation.images.top"].max()) <= 1.0
 
 
+
+def test_online_buffer_monte_carlo_returns_to_the_end_of_each_trajectory():
+    from lerobot_ariel.online.buffer import OnlineBuffer, discounted_returns, mc_returns
+
+    r = np.array([0.0, 0.0, 1.0, 1.0], np.float32)
+    # G_3 = 1 ; G_2 = 1 + 0.5 ; G_1 = 0 + 0.5 * 1.5 ; G_0 = 0.5 * 0.75
+    np.testing.assert_allclose(discounted_returns(r, 0.5), [0.375, 0.75, 1.5, 1.0])
+    buf = OnlineBuffer({"observation.state": (1,), "action": (1,)}, z_dim=2, capacity=2, discount=0.5)
+    frames = {"observation.state": np.arange(4, dtype=np.float32)[:, None], "action": np.zeros((4, 1), np.float32),
+              "next.reward": r, "next.done": np.r_[False, False, False, True]}  # fmt: skip
+    buf.add_trajectory(frames, np.ones(2), backward=False)
+    failed = {**frames, "observation.state": frames["observation.state"] + 10, "next.reward": np.zeros(4, np.float32)}
+    buf.add_trajectory(failed, np.ones(2), backward=False)
+    sample = buf.sample(64, np.random.default_rng(0))
+    state = sample["observation.state"][:, 0]  # frames 0..2 (frame 3 has no successor); +10 for the failed one
+    expected = np.where(state >= 10, 0.0, np.asarray([0.375, 0.75, 1.5])[np.minimum(state, 2).astype(int)])
+    np.testing.assert_allclose(sample["mc_return"], expected)
+    assert (state >= 10).any() and (state < 10).any()
+    # prior parts carry no return: 0 there, which never raises a target (targets are clamped to >= 0)
+    both = mc_returns([sample, {"next.reward": np.zeros(3, np.float32)}])
+    assert both.shape == (67,) and float(both[-3:].abs().sum()) == 0.0
+
+
+def test_mc_return_bound_floors_the_critic_target(offline, tmp_path):
+    import torch
+
+    from lerobot_ariel.online.buffer import mc_returns, to_policy_batch
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    env = ScheduledEnv(lambda trial, d: False)
+    cfg = _config(policy_dir, tmp_path / "run", total_trials=2, trajectory_length=5, warmup_trajectories=10,
+                  eval_episodes=0)  # fmt: skip
+    ft = Finetuner(cfg, env=env)
+    ft.run(progress=False)
+    part = ft.buffer.sample(32, np.random.default_rng(0))
+    part["mc_return"] = np.full(32, 7.0, np.float32)  # above any one-step target of this untrained critic
+    columns = ft.policy.config.next_observations == "columns"
+    batch = ft.pre(to_policy_batch([part], ft.obs_keys, next_columns=columns))
+    batch["mc_return"] = mc_returns([part])
+    ft.policy.config.mc_return_bound = False
+    _, off = ft.policy.forward(dict(batch))
+    ft.policy.config.mc_return_bound = True
+    _, on = ft.policy.forward(dict(batch))
+    assert off["q_target"] < 7.0 and on["q_target"] == pytest.approx(7.0)
+    del batch["mc_return"]  # batches without returns (offline training, prior data) are unaffected
+    torch.manual_seed(0)
+    _, without = ft.policy.forward(dict(batch))
+    assert without["q_target"] < 7.0
+
 # ---- the CLI, for real ---------------------------------------------------------------------------
 def _ft_args(policy_dir, prior, out, *extra):
     return [
@@ -214,7 +264,8 @@ def test_end_to_end_cli_then_lerobot_eval_on_the_final_policy(offline, tmp_path)
     prior, policy_dir = offline
     out = tmp_path / "ft"
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, out, "--total_trials=8", "--eval_every=4",
-                                              "--eval_episodes=1", "--external_reset_every=3"))  # fmt: skip
+                                              "--eval_episodes=1", "--external_reset_every=3",
+                                              "--policy.beta=0.7"))  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
     assert "| before |" in res.stdout and "| after |" in res.stdout
     summary = json.loads((out / "summary.json").read_text())
@@ -227,6 +278,7 @@ def test_end_to_end_cli_then_lerobot_eval_on_the_final_policy(offline, tmp_path)
     final = out / "final" / "pretrained_model"
     config = json.loads((final / "config.json").read_text())
     assert set(config["task_embeddings"]) == {"put the duck in the box", "take the duck out of the box"}
+    assert config["beta"] == 0.7  # --policy.* overrides reach the fine-tuned networks, not just the saved CLI copy
     res = run_cli(
         "lerobot-eval", f"--policy.path={final}", "--policy.device=cpu", "--env.type=ariel_widowx",
         "--env.task=duck_in_box", "--env.obs_type=state", "--env.episode_length=5", "--eval.n_episodes=1",

@@ -26,8 +26,8 @@ import numpy as np
 import torch
 
 from ..dataset_schema import DONE, REWARD
-from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
-from .buffer import OnlineBuffer, prior_sample, to_policy_batch
+from ..policies.ariel.configuration_ariel import MC_RETURN, TASK_EMBEDDING
+from .buffer import OnlineBuffer, mc_returns, prior_sample, to_policy_batch
 from .cem import TaskEmbeddingCEM
 from .config import FinetuneConfig
 from .recorder import TrajectoryRecorder, online_features
@@ -101,7 +101,8 @@ class Finetuner:
             raise FinetuneError(f"--resume=true but {self.out / LOOP_STATE} does not exist: nothing to resume")
         policy_dir = ckpt / "pretrained_model" if ckpt else Path(cfg.policy.pretrained_path)
 
-        self.policy = ARIELPolicy.from_pretrained(policy_dir)
+        # config=cfg.policy: the --policy.* overrides (lr, beta, ...) apply to the loaded networks
+        self.policy = ARIELPolicy.from_pretrained(policy_dir, config=cfg.policy)
         self.policy.to(cfg.device)
         self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(policy_dir))
         pcfg = self.policy.config
@@ -127,7 +128,7 @@ class Finetuner:
         self.prior_batch = int(round(frac * cfg.batch_size)) if self.prior is not None else 0
         shapes = {k: self._frame_shape(k) for k in self.obs_keys}
         shapes["action"] = (self.policy.action_dim,)
-        self.buffer = OnlineBuffer(shapes, self.z_dim)
+        self.buffer = OnlineBuffer(shapes, self.z_dim, discount=pcfg.discount)
         table = self._task_table()
         self.recorder = TrajectoryRecorder(
             self.out / ONLINE_DATA,
@@ -301,6 +302,7 @@ class Finetuner:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
             columns = self.policy.config.next_observations == "columns"
             batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
+            batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)  # LeRobot's processors drop unknown keys
             loss, info = self.policy.forward(batch)
             self.optimizer.zero_grad()
             loss.backward()

@@ -19,6 +19,7 @@ from lerobot.optim import AdamConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 TASK_EMBEDDING = "observation.task_embedding"
+MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_return_bound)
 NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
@@ -83,6 +84,11 @@ class ARIELConfig(PreTrainedConfig):
     # clip_target clamps the Bellman target there. Not in the paper: without it the critics' overestimation
     # of the actor's out-of-data actions fed on itself on our scripted data (mean Q 16,599 after 5k updates).
     clip_target: bool = True
+    # Online fine-tuning: floor the Bellman target at the Monte-Carlo return of the online trajectory the
+    # sample came from (Monte Carlo augmented actor-critic, Wilcox et al. 2022). Not in the paper. With 0/1
+    # rewards the truncated return is a true lower bound of Q, and it credits the actions of successful
+    # trials directly; batches without returns (offline training, prior data) are unaffected.
+    mc_return_bound: bool = False
     reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
     # The original does not clip. lerobot-train clips one joint norm over actor and critics, which

@@ -22,7 +22,7 @@ from torch import Tensor
 
 from ...dataset_schema import next_key, read_task_table
 from . import awac_losses as L
-from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
+from .configuration_ariel import MC_RETURN, TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
 
 
@@ -143,6 +143,8 @@ class ARIELPolicy(PreTrainedPolicy):
                 mask_terminals=cfg.mask_terminals,
                 value_range=cfg.value_range(),
             )
+            if cfg.mc_return_bound and MC_RETURN in batch:
+                target = torch.maximum(target, batch[MC_RETURN].reshape(-1).to(target))
 
         # Each critic encodes s once (one random crop) for both Q(s, a_data) and V(s) = Q(s, mu(s)).
         f1, f2 = self.q1.encode(image), self.q2.encode(image)
