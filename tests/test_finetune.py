@@ -122,7 +122,7 @@ class ScheduledEnv:
         return self.succeed(self.trial, self.direction)
 
     def close(self):
-        pass
+        """Nothing to release: no simulator behind this fake."""
 
 
 def _config(policy_dir: Path, out: Path, **kw):
