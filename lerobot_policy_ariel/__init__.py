@@ -4,5 +4,4 @@ Importing it imports :mod:`lerobot_ariel`, which registers every config type the
 """
 
 import lerobot_ariel  # noqa: F401
-
 from lerobot_ariel import __version__  # noqa: F401

@@ -201,7 +201,6 @@ def test_online_buffer_keeps_uint8_images_without_duplicate_next_observations():
     assert float(batch["observation.images.top"].max()) <= 1.0
 
 
-
 def test_online_buffer_monte_carlo_returns_to_the_end_of_each_trajectory():
     from lerobot_ariel.online.buffer import OnlineBuffer, discounted_returns, mc_returns
 
@@ -225,8 +224,6 @@ def test_online_buffer_monte_carlo_returns_to_the_end_of_each_trajectory():
 
 
 def test_mc_return_bound_floors_the_critic_target(offline, tmp_path):
-    import torch
-
     from lerobot_ariel.online.buffer import mc_returns, to_policy_batch
     from lerobot_ariel.online.finetune import Finetuner
 
@@ -247,9 +244,27 @@ def test_mc_return_bound_floors_the_critic_target(offline, tmp_path):
     _, on = ft.policy.forward(dict(batch))
     assert off["q_target"] < 7.0 and on["q_target"] == pytest.approx(7.0)
     del batch["mc_return"]  # batches without returns (offline training, prior data) are unaffected
-    torch.manual_seed(0)
     _, without = ft.policy.forward(dict(batch))
     assert without["q_target"] < 7.0
+
+
+def test_explore_std_scale_widens_training_samples_only(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    env = ScheduledEnv(lambda trial, d: False)
+    ft = Finetuner(_config(policy_dir, tmp_path / "run", explore_std_scale=3.0, eval_episodes=0), env=env)
+    obs, z = env._obs(), np.eye(ft.z_dim)[0]
+
+    def spread():
+        return np.stack([ft.act(obs, z, explore=True) for _ in range(400)]).std(0)
+
+    wide, wide_mean = spread(), ft.act(obs, z, explore=False)
+    ft.cfg.explore_std_scale = 1.0
+    ratio = wide / spread()
+    assert np.all((ratio > 2.5) & (ratio < 3.5)), ratio
+    np.testing.assert_array_equal(wide_mean, ft.act(obs, z, explore=False))  # evaluation's mean action is unchanged
+
 
 # ---- the CLI, for real ---------------------------------------------------------------------------
 def _ft_args(policy_dir, prior, out, *extra):
@@ -350,6 +365,8 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "nothing to resume" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
     assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "e"), "--explore_std_scale=0")
+    assert res.returncode != 0 and "explore_std_scale must be positive" in res.stderr
 
 
 def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path):

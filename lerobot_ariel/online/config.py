@@ -52,6 +52,9 @@ class FinetuneConfig:
     updates_per_trajectory: int = 25  # the original: 1000 gradient steps per 40 trajectories
     warmup_trajectories: int = 100  # collected before the first gradient step
     explore: bool = True  # sample actions from the Gaussian actor (False: its mean)
+    # Training trials sample with the actor's std times this (not in the paper: >1 makes actions differ enough
+    # for the critic to tell them apart).
+    explore_std_scale: float = 1.0
     eval_every: int = 40  # trials between episodic evaluations (and checkpoints)
     eval_episodes: int = 10  # per direction
     # Trajectories are on disk (pending/*.npz) as soon as they end; they go into the online LeRobotDataset
@@ -81,6 +84,7 @@ class FinetuneConfig:
             (self.batch_size >= 2, "batch_size must be at least 2"),
             (self.updates_per_trajectory >= 0, "updates_per_trajectory cannot be negative"),
             (self.warmup_trajectories >= 0, "warmup_trajectories cannot be negative"),
+            (self.explore_std_scale > 0, "explore_std_scale must be positive"),
             (self.eval_every >= 1, "eval_every must be at least 1"),
             (self.dataset_flush_every >= 1, "dataset_flush_every must be at least 1"),
             (self.eval_episodes >= 0, "eval_episodes cannot be negative"),

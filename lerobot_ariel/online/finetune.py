@@ -225,7 +225,7 @@ class Finetuner:
         batch = preprocess_observation(_batched(obs))
         batch[TASK_EMBEDDING] = torch.from_numpy(np.asarray(z, np.float32))[None]
         batch = self.pre(batch)
-        action = self.policy.select_action(batch, sample=explore)
+        action = self.policy.select_action(batch, sample=explore, std_scale=self.cfg.explore_std_scale)
         return self.post(action)[0].cpu().numpy().astype(np.float32)
 
     def rollout(self, env: TrialEnv, obs: dict, z: np.ndarray, explore: bool) -> tuple[dict, list[float]]:
@@ -302,7 +302,8 @@ class Finetuner:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
             columns = self.policy.config.next_observations == "columns"
             batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
-            batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)  # LeRobot's processors drop unknown keys
+            if self.policy.config.mc_return_bound:  # added after the processors: they drop unknown keys
+                batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)
             loss, info = self.policy.forward(batch)
             self.optimizer.zero_grad()
             loss.backward()

@@ -14,6 +14,7 @@ trajectory) are left out of the critic loss; the policy loss uses every frame.
 from __future__ import annotations
 
 import copy
+import math
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -91,7 +92,7 @@ class ARIELPolicy(PreTrainedPolicy):
         pass  # no action queue, no recurrent state
 
     @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], sample: bool | None = None) -> Tensor:
+    def select_action(self, batch: dict[str, Tensor], sample: bool | None = None, std_scale: float = 1.0) -> Tensor:
         """The actor's mean action (or a sample when ``sample`` / ``config.sample_actions``), (B, action_dim).
 
         No augmentation whatever the module's mode, which is left as the caller set it."""
@@ -103,7 +104,7 @@ class ARIELPolicy(PreTrainedPolicy):
         finally:
             self.train(was_training)
         if self.config.sample_actions if sample is None else sample:
-            return self.actor.sample(mean, log_std)
+            return self.actor.sample(mean, log_std + math.log(std_scale))
         return mean
 
     @torch.no_grad()
