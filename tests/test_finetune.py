@@ -201,6 +201,27 @@ def test_online_buffer_keeps_uint8_images_without_duplicate_next_observations():
     assert float(batch["observation.images.top"].max()) <= 1.0
 
 
+def test_a_trajectory_killed_mid_write_is_neither_read_nor_kept(tmp_path):
+    from lerobot_ariel.online.recorder import TrajectoryRecorder, online_features
+
+    keys = ["observation.state", "observation.environment_state"]
+    feats = online_features(keys, 48, z_dim=4)
+    T = 5
+    frames = {k: np.zeros((T, *feats[k]["shape"]), np.float32) for k in [*keys, "action"]}
+    frames |= {"next.reward": np.r_[np.zeros(T - 1), 1.0].astype(np.float32), "next.done": np.zeros(T, bool)}
+    rec = TrajectoryRecorder(tmp_path / "data", "local/x", feats, {}, flush_every=100)
+    rec.write(0, frames, "t", np.ones(4), backward=False, external=True)
+    assert [p.name for p in rec.pending_dir.iterdir()] == ["00000000.npz"]  # no temporary left behind
+    partial = rec.pending_dir / "00000001.npz.partial"
+    partial.write_bytes(b"PK\x03\x04 half a zip")  # what a SIGKILL inside np.savez leaves
+    assert rec.pending() == [rec.pending_dir / "00000000.npz"]
+    rec = TrajectoryRecorder(tmp_path / "data", "local/x", feats, {}, flush_every=100)  # the resumed run
+    assert not partial.exists()
+    (got,) = list(rec.trajectories(keys))
+    assert np.allclose(got[1], 1.0) and got[4] is True
+    assert rec.flush() == 1 and rec.num_episodes == 1
+
+
 def test_online_buffer_monte_carlo_returns_to_the_end_of_each_trajectory():
     from lerobot_ariel.online.buffer import OnlineBuffer, discounted_returns, mc_returns
 

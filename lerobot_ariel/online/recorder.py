@@ -26,6 +26,7 @@ from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
 
 DIRECTION = "direction"  # 0 forward, 1 backward
 EXTERNAL_RESET = "external_reset"  # the trajectory started right after an external reset
+_PARTIAL = ".partial"  # suffix of a pending trajectory still being written
 
 
 def online_features(obs_keys: list[str], image_size: int, z_dim: int) -> dict:
@@ -65,9 +66,11 @@ class TrajectoryRecorder:
         elif self.root.exists() and not self._exists() and any(self.root.iterdir()):
             # killed while the dataset was first being created: nothing of it is committed yet
             shutil.rmtree(self.root)
+        for partial in self.pending_dir.glob("*" + _PARTIAL):  # killed mid-write: that trajectory was in flight
+            partial.unlink()
 
     def pending(self) -> list[Path]:
-        return sorted(self.pending_dir.glob("*.npz"))
+        return sorted(self.pending_dir.glob("*.npz"))  # a partial write ends in _PARTIAL, never in .npz
 
     @property
     def num_episodes(self) -> int:
@@ -80,9 +83,12 @@ class TrajectoryRecorder:
               external: bool) -> None:  # fmt: skip
         """Persist one finished trajectory now; append to the dataset every ``flush_every``."""
         path = self.pending_dir / f"{trial:08d}.npz"
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, task=np.asarray(task), z=np.asarray(z, np.float32), backward=np.asarray(backward),
-                 external=np.asarray(external), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
+        tmp = path.with_name(path.name + _PARTIAL)
+        with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
+            np.savez(fh, task=np.asarray(task), z=np.asarray(z, np.float32), backward=np.asarray(backward),
+                     external=np.asarray(external), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
+            fh.flush()
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
         if len(self.pending()) >= self.flush_every:
             self.flush()
