@@ -244,7 +244,7 @@ def test_online_buffer_monte_carlo_returns_to_the_end_of_each_trajectory():
     assert both.shape == (67,) and float(both[-3:].abs().sum()) == 0.0
 
 
-def test_mc_return_bound_floors_the_critic_target(offline, tmp_path):
+def test_mc_options_floor_the_critic_target_or_value_the_data_action_at_its_return(offline, tmp_path):
     from lerobot_ariel.online.buffer import mc_returns, to_policy_batch
     from lerobot_ariel.online.finetune import Finetuner
 
@@ -264,9 +264,16 @@ def test_mc_return_bound_floors_the_critic_target(offline, tmp_path):
     ft.policy.config.mc_return_bound = True
     _, on = ft.policy.forward(dict(batch))
     assert off["q_target"] < 7.0 and on["q_target"] == pytest.approx(7.0)
+    ft.policy.config.mc_return_bound, ft.policy.config.mc_advantage = False, True
+    _, adv = ft.policy.forward(dict(batch))
+    assert adv["q_target"] == pytest.approx(off["q_target"], abs=1e-3)  # the critic's target is left alone
+    # the data action is valued at its return: A = 7 - V(s) where the untrained critic's Q is below 7
+    assert adv["advantage"] > off["advantage"] + 5.0 and adv["advantage"] == pytest.approx(
+        7.0 - off["q1"] + off["advantage"], abs=0.5
+    )
     del batch["mc_return"]  # batches without returns (offline training, prior data) are unaffected
     _, without = ft.policy.forward(dict(batch))
-    assert without["q_target"] < 7.0
+    assert without["q_target"] < 7.0 and without["advantage"] == pytest.approx(off["advantage"], abs=1e-5)
 
 
 def test_explore_std_scale_widens_training_samples_only(offline, tmp_path):

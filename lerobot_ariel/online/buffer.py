@@ -81,11 +81,18 @@ class OnlineBuffer:
         self._arrays["backward"][sl] = backward
         self.size += n
 
+    def transition_indices(self) -> np.ndarray:
+        """Frames that have a successor in their trajectory, in insertion order."""
+        return np.flatnonzero(self._arrays["has_next"][: self.size])
+
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        pool = np.flatnonzero(self._arrays["has_next"][: self.size])
+        pool = self.transition_indices()
         if len(pool) == 0:
             raise ValueError("the online buffer holds no transitions yet")
-        idx = pool[rng.integers(0, len(pool), batch_size)]
+        return self.gather(pool[rng.integers(0, len(pool), batch_size)])
+
+    def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """The transitions starting at frames ``idx`` (from ``transition_indices``), with s' and returns."""
         nxt = idx + 1
         out = {}
         for k in self.shapes:

@@ -302,7 +302,8 @@ class Finetuner:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
             columns = self.policy.config.next_observations == "columns"
             batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
-            if self.policy.config.mc_return_bound:  # added after the processors: they drop unknown keys
+            if self.policy.config.mc_return_bound or self.policy.config.mc_advantage:
+                # added after the processors: they drop unknown keys
                 batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)
             loss, info = self.policy.forward(batch)
             self.optimizer.zero_grad()

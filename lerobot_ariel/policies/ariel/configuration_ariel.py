@@ -19,7 +19,7 @@ from lerobot.optim import AdamConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 TASK_EMBEDDING = "observation.task_embedding"
-MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_return_bound)
+MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_* options)
 NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
@@ -89,6 +89,11 @@ class ARIELConfig(PreTrainedConfig):
     # rewards the truncated return is a true lower bound of Q, and it credits the actions of successful
     # trials directly; batches without returns (offline training, prior data) are unaffected.
     mc_return_bound: bool = False
+    # Online fine-tuning: in the actor's advantage, value the data action at max(Q(s, a), its Monte-Carlo
+    # return), as self-imitation learning does (Oh et al. 2018). Not in the paper. Sparse 0/1 rewards give
+    # the critic almost no per-action signal, so AWAC's weights on online data are noise; the return of a
+    # trial that succeeded exceeds V(s) and so up-weights exactly the actions that led to the success.
+    mc_advantage: bool = False
     reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
     # The original does not clip. lerobot-train clips one joint norm over actor and critics, which

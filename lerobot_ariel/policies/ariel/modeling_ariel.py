@@ -159,7 +159,11 @@ class ARIELPolicy(PreTrainedPolicy):
             mean_in = torch.cat([flat, mean.detach()], -1)
             v1 = self.q1.head(None if f1 is None else f1.detach(), mean_in).squeeze(-1)
             v2 = self.q2.head(None if f2 is None else f2.detach(), mean_in).squeeze(-1)
-            adv = L.advantage(q1.detach(), q2.detach(), v1, v2)
+            q1_data, q2_data = q1.detach(), q2.detach()
+            if cfg.mc_advantage and MC_RETURN in batch:
+                ret = batch[MC_RETURN].reshape(-1).to(q1_data)
+                q1_data, q2_data = torch.maximum(q1_data, ret), torch.maximum(q2_data, ret)
+            adv = L.advantage(q1_data, q2_data, v1, v2)
             weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
         log_prob = L.gaussian_log_prob(action, mean, log_std)
         policy_loss = L.policy_loss(log_prob, weights)
