@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from _cli import collect_tiny, run_cli
 
 from lerobot_ariel.online.cem import CEMSettings, TaskEmbeddingCEM
@@ -294,6 +295,28 @@ def test_explore_std_scale_widens_training_samples_only(offline, tmp_path):
     np.testing.assert_array_equal(wide_mean, ft.act(obs, z, explore=False))  # evaluation's mean action is unchanged
 
 
+def test_explore_param_noise_acts_with_one_perturbed_actor_per_trial(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    env = ScheduledEnv(lambda trial, d: False)
+    cfg = _config(policy_dir, tmp_path / "run", explore_param_noise=0.1, total_trials=3, trajectory_length=4,
+                  warmup_trajectories=10, eval_episodes=0)  # fmt: skip
+    ft = Finetuner(cfg, env=env)
+    before = {k: v.clone() for k, v in ft.policy.actor.state_dict().items()}
+    obs, z = env._obs(), ft.cem["forward"].sample(np.random.default_rng(0))
+    mean = ft.act(obs, z, explore=False)
+    ft.run(progress=False)
+    for k, v in ft.policy.actor.state_dict().items():
+        assert torch.equal(v, before[k]), k  # the noise never stays in the actor
+    np.testing.assert_array_equal(ft.act(obs, z, explore=False), mean)
+    actions = ft.buffer._arrays["action"][: ft.buffer.size].reshape(3, 4, -1)
+    # the fake env's observation never changes: one perturbed actor per trial gives one action per trial,
+    # the same at every step (coherent), and a different one in each trial
+    assert np.allclose(actions, actions[:, :1], atol=1e-6)
+    assert not np.allclose(actions[0, 0], actions[1, 0]) and not np.allclose(actions[1, 0], actions[2, 0])
+
+
 # ---- the CLI, for real ---------------------------------------------------------------------------
 def _ft_args(policy_dir, prior, out, *extra):
     return [
@@ -395,6 +418,8 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "e"), "--explore_std_scale=0")
     assert res.returncode != 0 and "explore_std_scale must be positive" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "f"), "--explore_param_noise=-1")
+    assert res.returncode != 0 and "explore_param_noise must be >= 0" in res.stderr
 
 
 def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path):

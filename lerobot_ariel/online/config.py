@@ -55,6 +55,10 @@ class FinetuneConfig:
     # Training trials sample with the actor's std times this (not in the paper: >1 makes actions differ enough
     # for the critic to tell them apart).
     explore_std_scale: float = 1.0
+    # Parameter-space exploration (Plappert et al. 2018; not in the paper): each training trial acts with the
+    # mean of a copy of the actor whose every weight tensor got Gaussian noise of this times the tensor's std
+    # (0: off). Its trials differ from the offline behaviour coherently over the whole trial, not step by step.
+    explore_param_noise: float = 0.0
     eval_every: int = 40  # trials between episodic evaluations (and checkpoints)
     eval_episodes: int = 10  # per direction
     # Trajectories are on disk (pending/*.npz) as soon as they end; they go into the online LeRobotDataset
@@ -85,6 +89,7 @@ class FinetuneConfig:
             (self.updates_per_trajectory >= 0, "updates_per_trajectory cannot be negative"),
             (self.warmup_trajectories >= 0, "warmup_trajectories cannot be negative"),
             (self.explore_std_scale > 0, "explore_std_scale must be positive"),
+            (self.explore_param_noise >= 0, "explore_param_noise must be >= 0 (0 turns it off)"),
             (self.eval_every >= 1, "eval_every must be at least 1"),
             (self.dataset_flush_every >= 1, "dataset_flush_every must be at least 1"),
             (self.eval_episodes >= 0, "eval_episodes cannot be negative"),

@@ -14,6 +14,7 @@ dataset and replays the bookkeeping of trajectories recorded after that checkpoi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -228,6 +229,23 @@ class Finetuner:
         action = self.policy.select_action(batch, sample=explore, std_scale=self.cfg.explore_std_scale)
         return self.post(action)[0].cpu().numpy().astype(np.float32)
 
+    @contextlib.contextmanager
+    def perturbed_actor(self, scale: float):
+        """The actor with N(0, (scale * std of each weight tensor)^2) added, restored on exit."""
+        actor = self.policy.actor
+        saved = [p.detach().clone() for p in actor.parameters()]
+        with torch.no_grad():
+            for p in actor.parameters():
+                std = float(p.std()) if p.numel() > 1 else 1.0
+                noise = self.rng.normal(0.0, scale * std, size=tuple(p.shape)).astype(np.float32)
+                p.add_(torch.from_numpy(noise).to(p.device))
+        try:
+            yield actor
+        finally:
+            with torch.no_grad():
+                for p, p0 in zip(actor.parameters(), saved, strict=True):
+                    p.copy_(p0)
+
     def rollout(self, env: TrialEnv, obs: dict, z: np.ndarray, explore: bool) -> tuple[dict, list[float]]:
         frames: dict[str, list] = {k: [] for k in [*self.obs_keys, "action"]}
         rewards: list[float] = []
@@ -257,7 +275,11 @@ class Finetuner:
         obs = self.env.external_reset() if reason else self.env.arm_reset()
         d = st.direction
         z = self.cem[d].sample(self.rng)
-        frames, rewards = self.rollout(self.env, obs, z, explore=cfg.explore)
+        if cfg.explore_param_noise:
+            with self.perturbed_actor(cfg.explore_param_noise):
+                frames, rewards = self.rollout(self.env, obs, z, explore=False)
+        else:
+            frames, rewards = self.rollout(self.env, obs, z, explore=cfg.explore)
         success = self.env.end_trial(rewards)
         backward = d == BACKWARD
         self.recorder.write(self.state.trial, frames, self.descriptions[d], z, backward, reason is not None)
