@@ -317,6 +317,29 @@ def test_explore_param_noise_acts_with_one_perturbed_actor_per_trial(offline, tm
     assert not np.allclose(actions[0, 0], actions[1, 0]) and not np.allclose(actions[1, 0], actions[2, 0])
 
 
+def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    drift, first_trial = {}, {}
+    for weight in (0.0, 100.0):
+        env = ScheduledEnv(lambda trial, d: trial % 2 == 0)
+        cfg = _config(policy_dir, tmp_path / f"run{weight}", actor_anchor=weight, total_trials=4, trajectory_length=5,
+                      warmup_trajectories=1, updates_per_trajectory=40, batch_size=32, eval_episodes=0)  # fmt: skip
+        cfg.policy.actor_lr = 3e-3  # fast enough for the drift to show in a few updates
+        ft = Finetuner(cfg, env=env)
+        obs, z = env._obs(), ft.cem["forward"].sample(np.random.default_rng(0))
+        before = ft.act(obs, z, explore=False)
+        ft.run(progress=False)
+        assert ft.state.updates == 3 * 40
+        drift[weight] = float(np.abs(ft.act(obs, z, explore=False) - before).max())
+        assert (ft.anchor_actor is None) == (weight == 0)
+        first_trial[weight] = ft.buffer._arrays["action"][:5].copy()
+    assert drift[100.0] < 0.3 * drift[0.0], drift
+    # loading the offline actor leaves the run's random stream alone: the same exploratory first trial
+    np.testing.assert_array_equal(first_trial[0.0], first_trial[100.0])
+
+
 # ---- the CLI, for real ---------------------------------------------------------------------------
 def _ft_args(policy_dir, prior, out, *extra):
     return [
@@ -420,6 +443,8 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "explore_std_scale must be positive" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "f"), "--explore_param_noise=-1")
     assert res.returncode != 0 and "explore_param_noise must be >= 0" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "g"), "--actor_anchor=-0.5")
+    assert res.returncode != 0 and "actor_anchor must be >= 0" in res.stderr
 
 
 def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path):

@@ -59,6 +59,10 @@ class FinetuneConfig:
     # mean of a copy of the actor whose every weight tensor got Gaussian noise of this times the tensor's std
     # (0: off). Its trials differ from the offline behaviour coherently over the whole trial, not step by step.
     explore_param_noise: float = 0.0
+    # Trust region toward the offline actor (not in the paper): the actor loss gains this times the negative
+    # log-likelihood of the offline actor's mean action under the current actor, on the batch's states, so
+    # the updates cannot drift far from what the offline phase learned (0: off).
+    actor_anchor: float = 0.0
     eval_every: int = 40  # trials between episodic evaluations (and checkpoints)
     eval_episodes: int = 10  # per direction
     # Trajectories are on disk (pending/*.npz) as soon as they end; they go into the online LeRobotDataset
@@ -90,6 +94,7 @@ class FinetuneConfig:
             (self.warmup_trajectories >= 0, "warmup_trajectories cannot be negative"),
             (self.explore_std_scale > 0, "explore_std_scale must be positive"),
             (self.explore_param_noise >= 0, "explore_param_noise must be >= 0 (0 turns it off)"),
+            (self.actor_anchor >= 0, "actor_anchor must be >= 0 (0 turns it off)"),
             (self.eval_every >= 1, "eval_every must be at least 1"),
             (self.dataset_flush_every >= 1, "dataset_flush_every must be at least 1"),
             (self.eval_episodes >= 0, "eval_episodes cannot be negative"),

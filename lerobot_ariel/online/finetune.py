@@ -146,6 +146,11 @@ class Finetuner:
         self._init_cem()
 
         self.optimizer = pcfg.get_optimizer_preset().build(self.policy.get_optim_params())
+        self.anchor_actor = None
+        if cfg.actor_anchor:  # always the offline actor, also on --resume
+            with torch.random.fork_rng():  # building it draws initial weights: keep the run's random stream
+                offline = ARIELPolicy.from_pretrained(Path(cfg.policy.pretrained_path), config=cfg.policy)
+            self.anchor_actor = offline.actor.to(cfg.device).eval().requires_grad_(False)
         if cfg.resume:
             self._resume(ckpt)
         else:
@@ -328,6 +333,8 @@ class Finetuner:
                 # added after the processors: they drop unknown keys
                 batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)
             loss, info = self.policy.forward(batch)
+            if self.anchor_actor is not None:
+                loss = loss + cfg.actor_anchor * self._anchor_loss(batch)
             self.optimizer.zero_grad()
             loss.backward()
             if grad_clip:
@@ -336,6 +343,16 @@ class Finetuner:
             self.policy.update()
             self.state.updates += 1
         return {k: info[k] for k in ("critic_loss", "policy_loss", "q1", "advantage") if k in info}
+
+    def _anchor_loss(self, batch: dict) -> torch.Tensor:
+        """-log pi(mu_offline(s) | s) over the batch's states."""
+        from ..policies.ariel.awac_losses import gaussian_log_prob
+
+        image, flat = self.policy._inputs(batch, step=0)
+        mean, log_std = self.policy.actor(image, flat)
+        with torch.no_grad():
+            target, _ = self.anchor_actor(image, flat)
+        return -gaussian_log_prob(target, mean, log_std).mean()
 
     def deployed_z(self, d: str) -> np.ndarray:
         q = self.cem[d]
