@@ -332,9 +332,7 @@ class Finetuner:
             if self.policy.config.mc_return_bound or self.policy.config.mc_advantage:
                 # added after the processors: they drop unknown keys
                 batch[MC_RETURN] = mc_returns(parts).to(self.cfg.device)
-            loss, info = self.policy.forward(batch)
-            if self.anchor_actor is not None:
-                loss = loss + cfg.actor_anchor * self._anchor_loss(batch)
+            loss, info = self.policy.forward(batch, anchor=self.anchor_actor, anchor_weight=cfg.actor_anchor)
             self.optimizer.zero_grad()
             loss.backward()
             if grad_clip:
@@ -343,16 +341,6 @@ class Finetuner:
             self.policy.update()
             self.state.updates += 1
         return {k: info[k] for k in ("critic_loss", "policy_loss", "q1", "advantage") if k in info}
-
-    def _anchor_loss(self, batch: dict) -> torch.Tensor:
-        """-log pi(mu_offline(s) | s) over the batch's states."""
-        from ..policies.ariel.awac_losses import gaussian_log_prob
-
-        image, flat = self.policy._inputs(batch, step=0)
-        mean, log_std = self.policy.actor(image, flat)
-        with torch.no_grad():
-            target, _ = self.anchor_actor(image, flat)
-        return -gaussian_log_prob(target, mean, log_std).mean()
 
     def deployed_z(self, d: str) -> np.ndarray:
         q = self.cem[d]

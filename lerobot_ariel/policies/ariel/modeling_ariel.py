@@ -19,7 +19,7 @@ import math
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
-from torch import Tensor
+from torch import Tensor, nn
 
 from ...dataset_schema import next_key, read_task_table
 from . import awac_losses as L
@@ -111,7 +111,12 @@ class ARIELPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         return self.select_action(batch, **kwargs)[:, None]
 
-    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+    def forward(
+        self, batch: dict[str, Tensor], reduction: str = "mean", anchor: nn.Module | None = None,
+        anchor_weight: float = 0.0,
+    ) -> tuple[Tensor, dict]:  # fmt: skip
+        """AWAC's critic and actor losses. ``anchor`` (online fine-tuning): a frozen actor whose mean action
+        the actor is also fitted to, with ``anchor_weight``, on the same inputs (a trust region)."""
         cfg = self.config
         if reduction != "mean":
             raise ARIELConfigError(
@@ -167,6 +172,10 @@ class ARIELPolicy(PreTrainedPolicy):
             weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
         log_prob = L.gaussian_log_prob(action, mean, log_std)
         policy_loss = L.policy_loss(log_prob, weights)
+        if anchor is not None and anchor_weight:
+            with torch.no_grad():
+                anchor_mean, _ = anchor(image, flat)
+            policy_loss = policy_loss - anchor_weight * L.gaussian_log_prob(anchor_mean, mean, log_std).mean()
 
         n = weights.numel()
         names = ["critic_loss", "policy_loss", "q1", "q2", "q_target", "advantage", "advantage_std", "weight_max",
