@@ -319,6 +319,7 @@ def test_explore_param_noise_acts_with_one_perturbed_actor_per_trial(offline, tm
 
 def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
     from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
 
     _, policy_dir = offline
     drift, first_trial = {}, {}
@@ -336,8 +337,15 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
         assert (ft.anchor_actor is None) == (weight == 0)
         first_trial[weight] = ft.buffer._arrays["action"][:5].copy()
     assert drift[100.0] < 0.3 * drift[0.0], drift
-    # loading the offline actor leaves the run's random stream alone: the same exploratory first trial
+    # building the anchor leaves the run's random stream alone: the same exploratory first trial
     np.testing.assert_array_equal(first_trial[0.0], first_trial[100.0])
+    # a resumed run anchors to the offline actor, not to the checkpoint's fine-tuned one
+    cfg.resume = True
+    resumed = Finetuner(cfg, env=ScheduledEnv(lambda trial, d: False))
+    offline_actor = ARIELPolicy.from_pretrained(policy_dir).actor.state_dict()
+    for k, v in resumed.anchor_actor.state_dict().items():
+        assert torch.equal(v, offline_actor[k]), k
+    assert any(not torch.equal(v, offline_actor[k]) for k, v in resumed.policy.actor.state_dict().items())
 
 
 # ---- the CLI, for real ---------------------------------------------------------------------------

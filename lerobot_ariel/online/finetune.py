@@ -15,6 +15,7 @@ dataset and replays the bookkeeping of trajectories recorded after that checkpoi
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import logging
 import os
@@ -147,10 +148,13 @@ class Finetuner:
 
         self.optimizer = pcfg.get_optimizer_preset().build(self.policy.get_optim_params())
         self.anchor_actor = None
-        if cfg.actor_anchor:  # always the offline actor, also on --resume
-            with torch.random.fork_rng():  # building it draws initial weights: keep the run's random stream
-                offline = ARIELPolicy.from_pretrained(Path(cfg.policy.pretrained_path), config=cfg.policy)
-            self.anchor_actor = offline.actor.to(cfg.device).eval().requires_grad_(False)
+        if cfg.actor_anchor:  # always the offline actor
+            if ckpt is None:  # the networks just loaded are the offline ones
+                anchor = copy.deepcopy(self.policy.actor)
+            else:  # resumed: not the checkpoint's actor but the one the run started from
+                with torch.random.fork_rng():  # building it draws initial weights: keep the run's random stream
+                    anchor = ARIELPolicy.from_pretrained(Path(cfg.policy.pretrained_path), config=cfg.policy).actor
+            self.anchor_actor = anchor.to(cfg.device).eval().requires_grad_(False)
         if cfg.resume:
             self._resume(ckpt)
         else:
