@@ -348,6 +348,53 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
     assert any(not torch.equal(v, offline_actor[k]) for k, v in resumed.policy.actor.state_dict().items())
 
 
+def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_path):
+    from lerobot_ariel.online.finetune import FinetuneError, Finetuner
+    from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
+
+    _, policy_dir = offline
+    tau = 0.1
+    cfg = _config(policy_dir, tmp_path / "run", actor_ema=tau, total_trials=3, trajectory_length=4,
+                  warmup_trajectories=0, updates_per_trajectory=5, batch_size=16, eval_every=3,
+                  eval_episodes=0)  # fmt: skip
+    cfg.policy.actor_lr = 3e-3
+    ft = Finetuner(cfg, env=ScheduledEnv(lambda trial, d: trial % 2 == 0))
+    ft.run_trial()  # some online data; its updates move the trained actor ahead of the average
+    trained0 = {k: v.clone() for k, v in ft.policy.actor.state_dict().items()}
+    average0 = {k: v.clone() for k, v in ft.ema_actor.state_dict().items()}
+    assert any(not torch.equal(v, average0[k]) for k, v in trained0.items())
+    ft.train(1)
+    for k, avg in ft.ema_actor.state_dict().items():  # one update: the average moves tau of the way
+        torch.testing.assert_close(avg, average0[k] + tau * (ft.policy.actor.state_dict()[k] - average0[k]))
+    ft.train(20)
+    obs, z = ScheduledEnv(None)._obs(), ft.cem["forward"].sample(np.random.default_rng(0))
+    acted = ft.act(obs, z, explore=False)  # act() outside a trial: the trained actor
+    with ft.acting_actor() as actor:
+        assert actor is ft.ema_actor
+        deployed = ft.act(obs, z, explore=False)
+    assert ft.policy.actor is not ft.ema_actor  # swapped back
+    assert not np.allclose(acted, deployed)
+    ft.run(progress=False)
+    trained = {k: v.clone() for k, v in ft.policy.actor.state_dict().items()}
+    average = {k: v.clone() for k, v in ft.ema_actor.state_dict().items()}
+    # the deployed policy (final and checkpoint pretrained_model) is the average, for lerobot-eval
+    for path in (tmp_path / "run" / "final", tmp_path / "run" / "checkpoints" / "000003"):
+        path = path / "pretrained_model"
+        saved = ARIELPolicy.from_pretrained(path).actor.state_dict()
+        for k, v in saved.items():
+            assert torch.equal(v, average[k]), (path, k)
+    # --resume brings back both: the trained actor from training_state.pt, the average from pretrained_model
+    cfg.resume = True
+    resumed = Finetuner(cfg, env=ScheduledEnv(lambda trial, d: False))
+    for k, v in resumed.policy.actor.state_dict().items():
+        assert torch.equal(v, trained[k]), k
+    for k, v in resumed.ema_actor.state_dict().items():
+        assert torch.equal(v, average[k]), k
+    cfg.actor_ema = 0.0
+    with pytest.raises(FinetuneError, match="written with --actor_ema"):
+        Finetuner(cfg, env=ScheduledEnv(lambda trial, d: False))
+
+
 # ---- the CLI, for real ---------------------------------------------------------------------------
 def _ft_args(policy_dir, prior, out, *extra):
     return [
@@ -453,6 +500,8 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "explore_param_noise must be >= 0" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "g"), "--actor_anchor=-0.5")
     assert res.returncode != 0 and "actor_anchor must be >= 0" in res.stderr
+    res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "h"), "--actor_ema=1")
+    assert res.returncode != 0 and "actor_ema must be in [0, 1)" in res.stderr
 
 
 def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path):

@@ -155,6 +155,9 @@ class Finetuner:
                 with torch.random.fork_rng():  # building it draws initial weights: keep the run's random stream
                     anchor = ARIELPolicy.from_pretrained(Path(cfg.policy.pretrained_path), config=cfg.policy).actor
             self.anchor_actor = anchor.to(cfg.device).eval().requires_grad_(False)
+        # The Polyak-averaged actor that acts and is deployed. A checkpoint's pretrained_model holds it (what
+        # lerobot-eval should run); the trained actor rides in training_state.pt (see _resume).
+        self.ema_actor = copy.deepcopy(self.policy.actor).eval().requires_grad_(False) if cfg.actor_ema else None
         if cfg.resume:
             self._resume(ckpt)
         else:
@@ -239,6 +242,23 @@ class Finetuner:
         return self.post(action)[0].cpu().numpy().astype(np.float32)
 
     @contextlib.contextmanager
+    def acting_actor(self):
+        """The actor that acts and is deployed in place: the Polyak average with --actor_ema, else the trained one."""
+        if self.ema_actor is None:
+            yield self.policy.actor
+            return
+        trained, self.policy.actor = self.policy.actor, self.ema_actor
+        try:
+            yield self.policy.actor
+        finally:
+            self.policy.actor = trained
+
+    def _update_ema(self) -> None:
+        with torch.no_grad():
+            for avg, p in zip(self.ema_actor.parameters(), self.policy.actor.parameters(), strict=True):
+                avg.lerp_(p, self.cfg.actor_ema)
+
+    @contextlib.contextmanager
     def perturbed_actor(self, scale: float):
         """The actor with N(0, (scale * std of each weight tensor)^2) added, restored on exit."""
         actor = self.policy.actor
@@ -284,11 +304,12 @@ class Finetuner:
         obs = self.env.external_reset() if reason else self.env.arm_reset()
         d = st.direction
         z = self.cem[d].sample(self.rng)
-        if cfg.explore_param_noise:
-            with self.perturbed_actor(cfg.explore_param_noise):
-                frames, rewards = self.rollout(self.env, obs, z, explore=False)
-        else:
-            frames, rewards = self.rollout(self.env, obs, z, explore=cfg.explore)
+        with self.acting_actor():
+            if cfg.explore_param_noise:
+                with self.perturbed_actor(cfg.explore_param_noise):
+                    frames, rewards = self.rollout(self.env, obs, z, explore=False)
+            else:
+                frames, rewards = self.rollout(self.env, obs, z, explore=cfg.explore)
         success = self.env.end_trial(rewards)
         backward = d == BACKWARD
         self.recorder.write(self.state.trial, frames, self.descriptions[d], z, backward, reason is not None)
@@ -343,6 +364,8 @@ class Finetuner:
                 torch.nn.utils.clip_grad_norm_(self.policy.parameters(), grad_clip)
             self.optimizer.step()
             self.policy.update()
+            if self.ema_actor is not None:
+                self._update_ema()
             self.state.updates += 1
         return {k: info[k] for k in ("critic_loss", "policy_loss", "q1", "advantage") if k in info}
 
@@ -364,6 +387,14 @@ class Finetuner:
         torch_rng = torch.get_rng_state()
         rng = np.random.default_rng([self.cfg.seed, 7919, self.state.trial])
         try:
+            self._evaluate_directions(env, rng, result)
+        finally:
+            torch.set_rng_state(torch_rng)
+            self.policy.train(was_training)
+        return result
+
+    def _evaluate_directions(self, env: TrialEnv, rng: np.random.Generator, result: dict) -> None:
+        with self.acting_actor():
             for d in (FORWARD, BACKWARD):
                 env.set_direction(d)
                 wins = 0
@@ -372,10 +403,6 @@ class Finetuner:
                     _, rewards = self.rollout(env, obs, self.cem[d].sample(rng), explore=False)
                     wins += int(env.end_trial(rewards))
                 result[f"{d}_success"] = wins / self.cfg.eval_episodes
-        finally:
-            torch.set_rng_state(torch_rng)
-            self.policy.train(was_training)
-        return result
 
     # ---- the whole run -------------------------------------------------------------------------
     def run(self, progress: bool = True) -> LoopState:
@@ -429,8 +456,10 @@ class Finetuner:
         tmp = ckpt.with_name(ckpt.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
         self._save_pretrained(tmp / "pretrained_model")
-        torch.save({"optimizer": self.optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
-                    "trial": st.trial}, tmp / "training_state.pt")  # fmt: skip
+        blob = {"optimizer": self.optimizer.state_dict(), "torch_rng": torch.get_rng_state(), "trial": st.trial}
+        if self.ema_actor is not None:
+            blob["trained_actor"] = self.policy.actor.state_dict()
+        torch.save(blob, tmp / "training_state.pt")
         shutil.rmtree(ckpt, ignore_errors=True)
         os.replace(tmp, ckpt)
         st.checkpoint_trial = st.trial
@@ -446,7 +475,8 @@ class Finetuner:
             **{self.descriptions[d]: self.deployed_z(d).tolist() for d in (FORWARD, BACKWARD)
                if self.descriptions[d] not in cfg.tasks},
         }  # fmt: skip
-        self.policy.save_pretrained(path)
+        with self.acting_actor():
+            self.policy.save_pretrained(path)
         self.pre.save_pretrained(path)
         self.post.save_pretrained(path)
 
@@ -499,6 +529,12 @@ class Finetuner:
             blob = torch.load(ckpt / "training_state.pt", weights_only=False)
             self.optimizer.load_state_dict(blob["optimizer"])
             torch.set_rng_state(blob["torch_rng"])
+            if self.ema_actor is not None:  # the networks just loaded hold the averaged actor
+                if "trained_actor" not in blob:
+                    raise FinetuneError(f"{ckpt} was written without --actor_ema: resume with the run's own settings")
+                self.policy.actor.load_state_dict(blob["trained_actor"])
+            elif "trained_actor" in blob:
+                raise FinetuneError(f"{ckpt} was written with --actor_ema: resume with the run's own settings")
         for d, q in self.cem.items():
             if d in st.cem:
                 q.load_state_dict(st.cem[d])

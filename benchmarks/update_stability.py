@@ -1,0 +1,131 @@
+"""How much do single AWAC iterates swing the policy's success, and does their Polyak average?
+
+Continues the offline phase's AWAC updates on the prior data alone (no online data, so nothing about the
+data changes), as ariel-finetune runs them (batch ``--batch``, a fresh Adam at ``--actor-lr``, or the
+offline run's Adam state with ``--offline-adam``), and evaluates the mean policy every few hundred updates
+on the held-out target (with a fixed task vector) and on two training tasks. With ``--ema TAU`` the
+evaluated actor is the Polyak average of the iterates (``ariel-finetune --actor_ema=TAU``).
+
+If success swings by much more than the evaluation's own noise while the data stay the same, the
+online phase's evaluations measure which iterate they happened to catch: averaging the iterates is then
+the cheapest fix.
+
+    python benchmarks/update_stability.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
+        --prior /tmp/prior_wp --ema 0.005
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+
+def parse_args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--policy", type=Path, required=True, help="an offline ariel pretrained_model directory")
+    p.add_argument("--prior", type=Path, required=True, help="the prior LeRobotDataset it was trained on")
+    p.add_argument("--target", default="lego_in_pot", help="held-out forward task to evaluate")
+    p.add_argument("--z-task", default="put the pink rock in the box", help="task vector used on the target")
+    p.add_argument("--train-tasks", default="pink_rock_in_box,teddy_in_tray", help="training tasks to evaluate")
+    p.add_argument("--actor-lr", type=float, default=1e-3)
+    p.add_argument("--batch", type=int, default=256)
+    p.add_argument("--offline-adam", action="store_true", help="continue the offline run's Adam state")
+    p.add_argument("--ema", type=float, default=0.0, help="evaluate the Polyak average with this rate (0: off)")
+    p.add_argument("--at", default="0,250,500,1000,1500", help="evaluate after these many updates")
+    p.add_argument("--episodes", type=int, default=40, help="per task and evaluation")
+    p.add_argument("--seed", type=int, default=0)
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse_args()
+    import datasets
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.optim.optimizers import load_optimizer_state
+
+    import lerobot_ariel  # noqa: F401
+    from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
+    from lerobot_ariel.online.buffer import prior_sample, to_policy_batch
+    from lerobot_ariel.online.config import DatasetSpec, FinetuneConfig
+    from lerobot_ariel.online.finetune import FORWARD, Finetuner
+    from lerobot_ariel.online.trial_env import SimTrialEnv
+
+    datasets.disable_progress_bars()
+    torch.set_num_threads(max(1, int(os.environ.get("OMP_NUM_THREADS", "2"))))
+    cfg = FinetuneConfig(env=ArielWidowXEnvConfig(task=args.target), output_dir=Path(tempfile.mkdtemp()) / "run",
+                         prior=DatasetSpec(root=args.prior), eval_episodes=args.episodes, seed=args.seed,
+                         prior_fraction=1.0, batch_size=args.batch)  # fmt: skip
+    cfg.policy = PreTrainedConfig.from_pretrained(args.policy)
+    cfg.policy.pretrained_path = args.policy
+    cfg.policy.actor_lr = args.actor_lr
+    ft = Finetuner(cfg)
+    if args.offline_adam:
+        load_optimizer_state(ft.optimizer, args.policy.parent / "training_state")
+        for group, lr in zip(ft.optimizer.param_groups, (args.actor_lr, cfg.policy.critic_lr), strict=True):
+            group["lr"] = lr
+    worlds = {f"{args.target} (z: {args.z_task})": (ft.eval_env, args.z_task)}
+    for i, name in enumerate(n for n in args.train_tasks.split(",") if n):
+        env = SimTrialEnv(name, obs_type="state", seed=args.seed + 100 + i)
+        worlds[name] = (env, env.task_description(FORWARD))
+    eye = np.eye(len(ft.tasks), dtype=np.float32)
+    average = copy.deepcopy(ft.policy.actor).requires_grad_(False)
+
+    def evaluate() -> dict:
+        ft.policy.eval()
+        trained = ft.policy.actor
+        if args.ema:
+            ft.policy.actor = average
+        try:
+            out = {}
+            for name, (env, z_task) in worlds.items():
+                env.set_direction(FORWARD)
+                wins = 0
+                for e in range(args.episodes):
+                    obs = env.external_reset(seed=10_000 + e)
+                    _, rewards = ft.rollout(env, obs, eye[ft.tasks.index(z_task)], explore=False)
+                    wins += int(env.end_trial(rewards))
+                out[name] = wins / args.episodes
+            return out
+        finally:
+            ft.policy.actor = trained
+
+    def update(n: int) -> None:
+        ft.policy.train()
+        for _ in range(n):
+            parts = [prior_sample(ft.prior, args.batch, ft.rng, ft.z_dim, ft.prior_columns)]
+            batch = ft.pre(to_policy_batch(parts, ft.obs_keys, next_columns=True))
+            loss, _ = ft.policy.forward(batch)
+            ft.optimizer.zero_grad()
+            loss.backward()
+            ft.optimizer.step()
+            ft.policy.update()
+            if args.ema:
+                with torch.no_grad():
+                    for avg, p in zip(average.parameters(), ft.policy.actor.parameters(), strict=True):
+                        avg.lerp_(p, args.ema)
+
+    label = (f"actor lr {args.actor_lr:g}, batch {args.batch}, {'offline' if args.offline_adam else 'fresh'} "
+             f"Adam, {'Polyak average ' + format(args.ema, 'g') if args.ema else 'the iterate itself'}")  # fmt: skip
+    print(f"{label}; {args.episodes} episodes per task, mean action")
+    print("| updates | " + " | ".join(worlds) + " |")
+    print("|---:|" + "---:|" * len(worlds))
+    done, start = 0, time.perf_counter()
+    for at in (int(x) for x in args.at.split(",")):
+        update(at - done)
+        done = at
+        row = evaluate()
+        print(f"| {at} | " + " | ".join(f"{v:.2f}" for v in row.values()) + f" |  ({time.perf_counter() - start:.0f} s)",
+              flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
