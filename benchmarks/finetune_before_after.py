@@ -20,8 +20,9 @@ from pathlib import Path
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 
-def evaluate(run: Path, policy_dir: Path, cem_state: dict | None, episodes: int, seed: int,
-             deployed: bool = False) -> dict:
+def evaluate(
+    run: Path, policy_dir: Path, cem_state: dict | None, episodes: int, seed: int, deployed: bool = False
+) -> dict:
     from lerobot.configs.policies import PreTrainedConfig
 
     from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
@@ -65,8 +66,11 @@ def main():
     deployed = evaluate(args.run, final, state["cem"], args.episodes, args.seed, deployed=True)
     print(f"{saved['env']['task']}: {args.episodes} episodes per direction, {saved['trajectory_length']} steps each")
     print("| | forward (target) | backward (reset) |\n|---|---:|---:|")
-    rows = (("offline policy, prior mixtures", before), (f"after {state['trial']} trials, final mixtures", after),
-            (f"after {state['trial']} trials, deployed z", deployed))
+    rows = (
+        ("offline policy, prior mixtures", before),
+        (f"after {state['trial']} trials, final mixtures", after),
+        (f"after {state['trial']} trials, deployed z", deployed),
+    )
     for name, r in rows:
         print(f"| {name} | {r['forward_success']:.2f} | {r['backward_success']:.2f} |")
     print(f"interventions during training: {state['scheduled_resets']} scheduled + {state['unscheduled_resets']} "

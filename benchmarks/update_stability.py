@@ -123,8 +123,8 @@ def main() -> None:
         update(at - done)
         done = at
         row = evaluate()
-        print(f"| {at} | " + " | ".join(f"{v:.2f}" for v in row.values()) + f" |  ({time.perf_counter() - start:.0f} s)",
-              flush=True)  # fmt: skip
+        cells = " | ".join(f"{v:.2f}" for v in row.values())
+        print(f"| {at} | {cells} |  ({time.perf_counter() - start:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":

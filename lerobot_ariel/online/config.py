@@ -65,8 +65,8 @@ class FinetuneConfig:
     actor_anchor: float = 0.0
     # Polyak-averaged actor (not in the paper): after every update the acting actor moves this fraction of the
     # way toward the trained one, and it is the one that acts, is evaluated and is deployed (0: off, act with
-    # the trained actor). Measured: AWAC's iterates swing the held-out task's success by +-0.2 from one
-    # 250-update snapshot to the next even on the prior data alone; their average does not.
+    # the trained actor). Measured (benchmarks/update_stability.py): on the unchanged prior data, single AWAC
+    # iterates put the held-out task's success anywhere in 0.33-0.60 within 1,500 updates; their average 0.42-0.57.
     actor_ema: float = 0.0
     eval_every: int = 40  # trials between episodic evaluations (and checkpoints)
     eval_episodes: int = 10  # per direction
