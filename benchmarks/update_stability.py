@@ -17,7 +17,6 @@ the cheapest fix.
 from __future__ import annotations
 
 import argparse
-import copy
 import os
 import tempfile
 import time
@@ -54,7 +53,6 @@ def main() -> None:
 
     import lerobot_ariel  # noqa: F401
     from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
-    from lerobot_ariel.online.buffer import prior_sample, to_policy_batch
     from lerobot_ariel.online.config import DatasetSpec, FinetuneConfig
     from lerobot_ariel.online.finetune import FORWARD, Finetuner
     from lerobot_ariel.online.trial_env import SimTrialEnv
@@ -63,7 +61,7 @@ def main() -> None:
     torch.set_num_threads(max(1, int(os.environ.get("OMP_NUM_THREADS", "2"))))
     cfg = FinetuneConfig(env=ArielWidowXEnvConfig(task=args.target), output_dir=Path(tempfile.mkdtemp()) / "run",
                          prior=DatasetSpec(root=args.prior), eval_episodes=args.episodes, seed=args.seed,
-                         prior_fraction=1.0, batch_size=args.batch)  # fmt: skip
+                         prior_fraction=1.0, batch_size=args.batch, actor_ema=args.ema)  # fmt: skip
     cfg.policy = PreTrainedConfig.from_pretrained(args.policy)
     cfg.policy.pretrained_path = args.policy
     cfg.policy.actor_lr = args.actor_lr
@@ -77,14 +75,10 @@ def main() -> None:
         env = SimTrialEnv(name, obs_type="state", seed=args.seed + 100 + i)
         worlds[name] = (env, env.task_description(FORWARD))
     eye = np.eye(len(ft.tasks), dtype=np.float32)
-    average = copy.deepcopy(ft.policy.actor).requires_grad_(False)
 
     def evaluate() -> dict:
         ft.policy.eval()
-        trained = ft.policy.actor
-        if args.ema:
-            ft.policy.actor = average
-        try:
+        with ft.acting_actor():  # the Polyak average with --ema, else the iterate
             out = {}
             for name, (env, z_task) in worlds.items():
                 env.set_direction(FORWARD)
@@ -94,24 +88,7 @@ def main() -> None:
                     _, rewards = ft.rollout(env, obs, eye[ft.tasks.index(z_task)], explore=False)
                     wins += int(env.end_trial(rewards))
                 out[name] = wins / args.episodes
-            return out
-        finally:
-            ft.policy.actor = trained
-
-    def update(n: int) -> None:
-        ft.policy.train()
-        for _ in range(n):
-            parts = [prior_sample(ft.prior, args.batch, ft.rng, ft.z_dim, ft.prior_columns)]
-            batch = ft.pre(to_policy_batch(parts, ft.obs_keys, next_columns=True))
-            loss, _ = ft.policy.forward(batch)
-            ft.optimizer.zero_grad()
-            loss.backward()
-            ft.optimizer.step()
-            ft.policy.update()
-            if args.ema:
-                with torch.no_grad():
-                    for avg, p in zip(average.parameters(), ft.policy.actor.parameters(), strict=True):
-                        avg.lerp_(p, args.ema)
+        return out
 
     label = (f"actor lr {args.actor_lr:g}, batch {args.batch}, {'offline' if args.offline_adam else 'fresh'} "
              f"Adam, {'Polyak average ' + format(args.ema, 'g') if args.ema else 'the iterate itself'}")  # fmt: skip
@@ -120,7 +97,8 @@ def main() -> None:
     print("|---:|" + "---:|" * len(worlds))
     done, start = 0, time.perf_counter()
     for at in (int(x) for x in args.at.split(",")):
-        update(at - done)
+        if at > done:
+            ft.train(at - done)  # ariel-finetune's own updates, all from the prior data
         done = at
         row = evaluate()
         cells = " | ".join(f"{v:.2f}" for v in row.values())

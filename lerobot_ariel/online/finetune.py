@@ -343,7 +343,7 @@ class Finetuner:
     def train(self, steps: int) -> dict:
         cfg = self.cfg
         online_batch = cfg.batch_size - self.prior_batch
-        if self.buffer.num_transitions == 0:
+        if online_batch and self.buffer.num_transitions == 0:  # prior-only updates need no online data
             return {}
         self.policy.train()
         info = {}
