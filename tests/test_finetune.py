@@ -350,6 +350,7 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
 
 def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_path):
     from lerobot_ariel.online.finetune import FinetuneError, Finetuner
+    from lerobot_ariel.policies.ariel.configuration_ariel import TASK_EMBEDDING
     from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
 
     _, policy_dir = offline
@@ -374,6 +375,17 @@ def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_pa
         deployed = ft.act(obs, z, explore=False)
     assert ft.policy.actor is not ft.ema_actor  # swapped back
     assert not np.allclose(acted, deployed)
+    # a training trial acts with the average (mean actions and no updates here, to compare exactly)
+    ft.cfg.explore, ft.cfg.updates_per_trajectory = False, 0
+    start = ft.buffer.size
+    ft.run_trial()
+    z_trial = ft.buffer._arrays[TASK_EMBEDDING][start]
+    with ft.acting_actor():
+        expected = ft.act(obs, z_trial, explore=False)
+    trial_actions = ft.buffer._arrays["action"][start : ft.buffer.size]
+    np.testing.assert_allclose(trial_actions, np.tile(expected, (4, 1)), atol=1e-6)
+    assert not np.allclose(ft.act(obs, z_trial, explore=False), expected)
+    ft.cfg.explore, ft.cfg.updates_per_trajectory = True, 5
     ft.run(progress=False)
     trained = {k: v.clone() for k, v in ft.policy.actor.state_dict().items()}
     average = {k: v.clone() for k, v in ft.ema_actor.state_dict().items()}
