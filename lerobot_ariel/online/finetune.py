@@ -373,7 +373,7 @@ class Finetuner:
         q = self.cem[d]
         return q.means[int(np.argmax(q.weights))].astype(np.float32)
 
-    def evaluate(self) -> dict:
+    def evaluate(self, directions: tuple[str, ...] = (FORWARD, BACKWARD)) -> dict:
         """Episodic evaluation (reset before every trial) of the forward and the backward controller.
 
         Each episode's z is drawn from the direction's current mixture, as the controller is deployed, with
@@ -387,15 +387,17 @@ class Finetuner:
         torch_rng = torch.get_rng_state()
         rng = np.random.default_rng([self.cfg.seed, 7919, self.state.trial])
         try:
-            self._evaluate_directions(env, rng, result)
+            self._evaluate_directions(env, rng, result, directions)
         finally:
             torch.set_rng_state(torch_rng)
             self.policy.train(was_training)
         return result
 
-    def _evaluate_directions(self, env: TrialEnv, rng: np.random.Generator, result: dict) -> None:
+    def _evaluate_directions(
+        self, env: TrialEnv, rng: np.random.Generator, result: dict, directions: tuple[str, ...]
+    ) -> None:
         with self.acting_actor():
-            for d in (FORWARD, BACKWARD):
+            for d in directions:
                 env.set_direction(d)
                 wins = 0
                 for e in range(self.cfg.eval_episodes):
