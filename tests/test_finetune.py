@@ -534,3 +534,26 @@ def test_demos_start_the_forward_mixture_at_their_task_vector(offline, tmp_path)
     cfg = _config(policy_dir, tmp_path / "run2", demos=DatasetSpec(root=other), eval_episodes=0)
     with pytest.raises(FinetuneError, match="not among the policy's tasks"):
         Finetuner(cfg, env=ScheduledEnv(lambda t, d: False))
+
+
+def test_evaluate_runs_only_the_directions_asked_and_leaves_the_others_results_unchanged(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    wins = {"forward": {0, 2, 3}, "backward": {1}}  # episode indices that succeed, per direction
+
+    class EvalEnv(ScheduledEnv):
+        def external_reset(self, seed=None):
+            self.episode = seed - 10_000
+            return super().external_reset(seed)
+
+        def end_trial(self, rewards):
+            return self.episode in wins[self.direction]
+
+    ft = Finetuner(_config(policy_dir, tmp_path / "run", eval_episodes=4), env=ScheduledEnv(lambda t, d: False),
+                   eval_env=EvalEnv(lambda t, d: False))  # fmt: skip
+    both = ft.evaluate()
+    assert (both["forward_success"], both["backward_success"]) == (0.75, 0.25)
+    forward_only = ft.evaluate(("forward",))
+    assert forward_only["forward_success"] == 0.75 and "backward_success" not in forward_only
+    assert ft.eval_env.steps == 3 * 4 * ft.cfg.trajectory_length  # 4 episodes per direction run, no more
