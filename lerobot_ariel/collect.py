@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+import os
 import shutil
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .dataset_txn import atomic_write_text
 from .dataset_schema import DONE, REWARD, features, image_key, next_key, write_task_table
 from .envs.widowx_env import CAMERA, WidowXPickPlaceEnv
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
@@ -24,6 +27,7 @@ from .tasks import TaskError, default_registry
 
 FPS = 24
 ROBOT_TYPE = "widowx_sim"
+_PARTIAL = ".partial"  # a trajectory file still being written
 
 
 @dataclass
@@ -90,75 +94,172 @@ def check_tasks(tasks: list[str]) -> list[str]:
     return out
 
 
-def collect_pair(forward: str, cfg: CollectionConfig, dataset, seed: int, progress=None) -> CollectionReport:
-    """Collect ``trajectories_per_task`` trajectories of ``forward`` and of its backward task."""
+class PairLog:
+    """The finished trajectories of one task pair, one file each, as they end: ``<dir>/<index>.npz``.
+
+    A file is written under a ``.partial`` name and renamed when complete, so a kill leaves either the
+    whole trajectory or nothing; an unreadable file (a power cut) ends the log there. ``done.json`` marks
+    the pair complete, ``dataset/`` is its LeRobotDataset once built."""
+
+    def __init__(self, directory: Path):
+        self.dir = Path(directory)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        for partial in self.dir.glob("*" + _PARTIAL):
+            partial.unlink()
+        self.records: list[dict] = []  # task, segment, success of each trajectory on disk, in order
+        for i, path in enumerate(sorted(self.dir.glob("*.npz"))):
+            try:
+                if int(path.stem) != i:
+                    raise ValueError("out of sequence")
+                with np.load(path) as f:
+                    self.records.append({"task": str(f["task"]), "segment": int(f["segment"]),
+                                         "success": bool(f["success"]), "action": f["f:action"]})  # fmt: skip
+            except Exception:  # noqa: BLE001 - torn or stray: drop it and what follows, collect them again
+                for later in sorted(self.dir.glob("*.npz"))[i:]:
+                    later.unlink()
+                break
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def write(self, frames: dict[str, np.ndarray], task: str, description: str, segment: int, success: bool) -> None:
+        path = self.dir / f"{len(self.records):07d}.npz"
+        tmp = path.with_name(path.name + _PARTIAL)
+        with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
+            np.savez(fh, task=np.asarray(task), description=np.asarray(description), segment=np.asarray(segment),
+                     success=np.asarray(success), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
+        os.replace(tmp, path)
+        self.records.append({"task": task, "segment": segment, "success": success, "action": frames["action"]})
+
+    def truncate(self, n: int) -> None:
+        for path in sorted(self.dir.glob("*.npz"))[n:]:
+            path.unlink()
+        del self.records[n:]
+
+    def episodes(self):
+        """Yield (description, frames) of every trajectory, in order."""
+        for path in sorted(self.dir.glob("*.npz")):
+            with np.load(path) as f:
+                yield str(f["description"]), {k[2:]: f[k] for k in f.files if k.startswith("f:")}
+
+    @property
+    def complete(self) -> bool:
+        return (self.dir / "done.json").exists()
+
+    def mark_complete(self) -> None:
+        (self.dir / "done.json").write_text(json.dumps({"trajectories": len(self.records)}))
+
+
+def report_of(log: PairLog, steps: int) -> CollectionReport:
+    report = CollectionReport()
+    for r in log.records:
+        stats = report.per_task.setdefault(r["task"], TaskStats())
+        stats.trajectories += 1
+        stats.successes += int(r["success"])
+    report.frames = steps * len(log)
+    report.external_resets = log.records[-1]["segment"] + 1 if log.records else 0
+    return report
+
+
+def _segment_seeds(pair_seed: int, segment: int) -> tuple[int, int]:
+    """Each external reset starts the scene and the scripted policy from seeds of their own, so a segment
+    (the trajectories between two external resets) can be re-run alone: that is how a killed run resumes."""
+    env_seed, policy_seed = np.random.SeedSequence([pair_seed, segment]).generate_state(2)
+    return int(env_seed), int(policy_seed)
+
+
+def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, progress=None) -> CollectionReport:
+    """Collect ``trajectories_per_task`` trajectories of ``forward`` and of its backward task into ``log``.
+
+    Trajectories already in ``log`` are kept: the last segment on disk is simulated again from its
+    external reset to bring the scene back (its stored trajectories are checked, not written again), and
+    collection goes on from there."""
+    if log.complete:
+        return report_of(log, cfg.steps)
     obs_type = "pixels_state" if cfg.with_images else "state"
     env = WidowXPickPlaceEnv(task=forward, obs_type=obs_type, image_size=cfg.image_size, reset_free=True)
     policy = ScriptedPickPlacePolicy(
-        env,
-        ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob),
-        seed=seed,
+        env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob)
     )
-    report = CollectionReport()
     backward = env.registry.tasks[forward].reverse
     counts = {forward: 0, backward: 0}
-    obs, _ = env.reset(seed=seed)
+    segment, task = 0, forward
+    if log.records:  # resume at the start of the last segment on disk
+        segment = log.records[-1]["segment"]
+        first = next(i for i, r in enumerate(log.records) if r["segment"] == segment)
+        task = log.records[first]["task"]
+        for r in log.records[:first]:
+            counts[r["task"]] += 1
+        if progress is not None:
+            progress(first)
+    index = sum(counts.values())  # of the next trajectory in the pair
+
+    def external_reset(task: str):
+        env.set_task(task)
+        env_seed, policy_seed = _segment_seeds(seed, segment)
+        policy.rng = np.random.default_rng(policy_seed)
+        return env.reset(seed=env_seed, options={"external_reset": True})[0]
+
+    obs = external_reset(task)
     since_reset = 0
     try:
         while min(counts.values()) < cfg.trajectories_per_task:
-            if counts[env.task] >= cfg.trajectories_per_task:
-                # this direction is done: set the scene up for the other one
-                env.set_task(env.registry.tasks[env.task].reverse)
-                obs, _ = env.reset(options={"external_reset": True})
-                since_reset = 0
-            elif since_reset >= cfg.external_reset_every or env.needs_external_reset():
-                obs, _ = env.reset(options={"external_reset": True})
-                since_reset = 0
-            elif counts[env.task] + counts[env.registry.tasks[env.task].reverse] > 0:
-                obs, _ = env.reset()  # arm only
+            if since_reset:
+                if counts[env.task] >= cfg.trajectories_per_task:
+                    segment += 1  # this direction is done: set the scene up for the other one
+                    obs, since_reset = external_reset(env.registry.tasks[env.task].reverse), 0
+                elif since_reset >= cfg.external_reset_every or env.needs_external_reset():
+                    segment += 1
+                    obs, since_reset = external_reset(env.task), 0
+                else:
+                    obs, _ = env.reset()  # arm only
             policy.reset()
             task = env.task
-            success = False
-            for t in range(cfg.steps):
-                action = policy()
-                next_obs, reward, _, _, _ = env.step(action)
-                frame = {image_key(cam): obs["pixels"][cam] for cam in cfg.cameras}
-                dataset.add_frame(
-                    frame
-                    | {
-                        "observation.state": obs["agent_pos"],
-                        "observation.environment_state": obs["environment_state"],
-                        "action": action,
-                        REWARD: np.array([reward], dtype=np.float32),
-                        DONE: np.array([t == cfg.steps - 1]),
-                        **(
-                            {
-                                next_key("observation.state"): next_obs["agent_pos"],
-                                next_key("observation.environment_state"): next_obs["environment_state"],
-                            }
-                            if cfg.next_observations
-                            else {}
-                        ),
-                        "task": env.task_description,
-                    }
-                )
-                obs = next_obs
-                success = success or reward > 0
-            dataset.save_episode()
-            stats = report.per_task.setdefault(task, TaskStats())
-            stats.trajectories += 1
-            stats.successes += int(success)
-            report.frames += cfg.steps
+            frames, obs, success = _trajectory(env, policy, obs, cfg)
+            if index < len(log):  # re-simulated to bring the scene back
+                if not np.array_equal(frames["action"], log.records[index]["action"]):
+                    log.truncate(index)  # the simulation did not repeat itself: keep what matches, go on from here
+            if index >= len(log):
+                log.write(frames, task, env.task_description, segment, success)
+                if progress is not None:
+                    progress(1)
+            elif progress is not None:
+                progress(1)
             counts[task] += 1
             since_reset += 1
-            if progress is not None:
-                progress(1)
+            index += 1
             if success:
                 env.switch_direction()
-        report.external_resets = env.external_resets
     finally:
         env.close()
-    return report
+    log.mark_complete()
+    return report_of(log, cfg.steps)
+
+
+def _trajectory(env, policy, obs: dict, cfg: CollectionConfig) -> tuple[dict[str, np.ndarray], dict, bool]:
+    """One trajectory of ``cfg.steps`` scripted steps, as arrays of the dataset's features."""
+    rows: dict[str, list] = {}
+
+    def put(key, value):
+        rows.setdefault(key, []).append(value)
+
+    success = False
+    for t in range(cfg.steps):
+        action = policy()
+        next_obs, reward, _, _, _ = env.step(action)
+        for cam in cfg.cameras:
+            put(image_key(cam), obs["pixels"][cam])
+        put("observation.state", obs["agent_pos"])
+        put("observation.environment_state", obs["environment_state"])
+        put("action", action)
+        put(REWARD, np.array([reward], dtype=np.float32))
+        put(DONE, np.array([t == cfg.steps - 1]))
+        if cfg.next_observations:
+            put(next_key("observation.state"), next_obs["agent_pos"])
+            put(next_key("observation.environment_state"), next_obs["environment_state"])
+        obs = next_obs
+        success = success or reward > 0
+    return {k: np.stack(v) for k, v in rows.items()}, obs, success
 
 
 def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):
@@ -175,77 +276,210 @@ def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):
     )
 
 
+def _build_pair_dataset(log: PairLog, cfg: CollectionConfig, repo_id: str) -> Path:
+    """The pair's LeRobotDataset, built from its trajectory files once (in a temporary folder, then renamed)."""
+    root = log.dir / "dataset"
+    if (root / "meta" / "info.json").exists():
+        return root
+    tmp = log.dir / "dataset.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    ds = _create_dataset(repo_id, tmp, cfg)
+    try:
+        for description, frames in log.episodes():
+            for t in range(len(frames["action"])):
+                ds.add_frame({**{k: v[t] for k, v in frames.items()}, "task": description})
+            ds.save_episode()
+    finally:
+        ds.finalize()  # without it the parquet footers are missing and nothing written is readable
+    os.replace(tmp, root)
+    return root
+
+
 def _pair_seed(cfg: CollectionConfig, forward: str) -> int:
     """The same task gets the same data whatever the number of workers."""
     return cfg.seed + 1000 * cfg.tasks.index(forward)
 
 
-def _collect_into(dataset, cfg: CollectionConfig, pairs: list[str], progress) -> CollectionReport:
+def _collect_pairs(cfg: CollectionConfig, work: Path, pairs: list[str], progress) -> CollectionReport:
     report = CollectionReport()
-    try:
-        for forward in pairs:
-            report.merge(collect_pair(forward, cfg, dataset, _pair_seed(cfg, forward), progress=progress))
-    finally:
-        dataset.finalize()  # without it the parquet footers are missing and nothing written is readable
+    for forward in pairs:
+        log = PairLog(work / forward)
+        report.merge(collect_pair(forward, cfg, log, _pair_seed(cfg, forward), progress=progress))
+        _build_pair_dataset(log, cfg, f"{cfg.repo_id}-{forward}")
     return report
 
 
 def _worker(args) -> CollectionReport:
-    cfg, pairs, shard_root, worker_id, queue = args
+    cfg, work, pairs, queue, parent = args
     import datasets
 
+    _die_with_parent(parent)
+    lock = _lock(work, exclusive=False)  # a resumed run waits until this worker is gone
     datasets.disable_progress_bars()  # one progress bar, the parent's
-    dataset = _create_dataset(f"{cfg.repo_id}-shard{worker_id}", shard_root, cfg)
-    return _collect_into(dataset, cfg, pairs, queue.put)
+    try:
+        return _collect_pairs(cfg, work, pairs, queue.put)
+    finally:
+        os.close(lock)
 
 
-def _collect_parallel(cfg: CollectionConfig, workers: int, shards_dir: Path, bar) -> CollectionReport:
-    """Tasks split over spawned workers, one shard dataset each, merged into ``cfg.root``."""
+def _die_with_parent(parent: int) -> None:
+    """A worker whose parent was killed stops at once: it must not write beside the run that resumes."""
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _lock(work: Path, exclusive: bool, wait_s: float = 0.0) -> int:
+    """An flock on ``work/lock``: the run holds it shared (as do its workers); a new run needs it alone."""
+    import fcntl
+
+    fd = os.open(work / "lock", os.O_RDWR | os.O_CREAT, 0o644)
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            fcntl.flock(fd, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+            return fd
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                os.close(fd)
+                raise FileExistsError(
+                    f"another ariel-collect is writing {work.parent}/{work.name[1:-len('.partial')]}: wait for it "
+                    "to end, or stop it first"
+                ) from None
+            time.sleep(0.1)
+
+
+def _collect_parallel(cfg: CollectionConfig, workers: int, work: Path, bar) -> CollectionReport:
+    """Task pairs split over spawned workers; each pair is collected and written on its own."""
     ctx = mp.get_context("spawn")
-    queue = ctx.Manager().Queue()
-    shard_roots = [shards_dir / f"worker{w}" for w in range(workers)]
-    jobs = [(cfg, cfg.tasks[w::workers], shard_roots[w], w, queue) for w in range(workers)]
-    report = CollectionReport()
-    with ctx.Pool(workers) as pool:
-        result = pool.map_async(_worker, jobs)
-        while not result.ready():
-            result.wait(0.2)
-            while not queue.empty():
-                bar.update(queue.get())
-        for part in result.get():
-            report.merge(part)
-    while not queue.empty():
-        bar.update(queue.get())
-    _merge_shards(cfg, shard_roots)
-    shutil.rmtree(shards_dir)
+    with ctx.Manager() as manager:
+        queue = manager.Queue()
+        jobs = [(cfg, work, cfg.tasks[w::workers], queue, os.getpid()) for w in range(workers)]
+        report = CollectionReport()
+        with ctx.Pool(workers) as pool:
+            result = pool.map_async(_worker, jobs)
+            while not result.ready():
+                result.wait(0.2)
+                while not queue.empty():
+                    bar.update(queue.get())
+            for part in result.get():
+                report.merge(part)
+        while not queue.empty():
+            bar.update(queue.get())
     return report
 
 
+def work_dir(root: Path) -> Path:
+    """Where a collection keeps its trajectories until the dataset is complete (beside ``root``)."""
+    return root.parent / f".{root.name}.partial"
+
+
+def _settings(cfg: CollectionConfig) -> dict:
+    """What decides the data: a resumed run must use the same (the number of workers does not matter)."""
+    out = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}
+    out.pop("workers")
+    out.pop("root")
+    return out
+
+
+def _check_resume(work: Path, cfg: CollectionConfig) -> bool:
+    """Start a collection's work dir, or check that the one there was started with the same settings."""
+    path = work / "collection.json"
+    want = _settings(cfg)
+    if not path.exists():  # new, or killed before it had written anything of use
+        for stale in work.iterdir():
+            if stale.name != "lock":
+                shutil.rmtree(stale) if stale.is_dir() else stale.unlink()
+        atomic_write_text(path, json.dumps(want, indent=2))
+        return False
+    have = json.loads(path.read_text())
+    diff = [k for k in sorted(set(want) | set(have)) if want.get(k) != have.get(k)]
+    if diff:
+        k = diff[0]
+        raise FileExistsError(
+            f"{work} holds an interrupted collection with other settings ({k}: {have.get(k)!r}, now "
+            f"{want.get(k)!r}); rerun it with the same flags to resume, or remove {work} to start over"
+        )
+    return True
+
+
 def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionReport:
-    """Collect the dataset at ``cfg.root``; refuses to touch an existing directory."""
-    from tqdm import tqdm
+    """Collect the dataset at ``cfg.root``; refuses to touch an existing dataset.
+
+    Interrupted (killed, power cut), the same call resumes: every finished trajectory is kept in
+    ``work_dir(root)`` and the final dataset is the same as an uninterrupted run's."""
+    import fcntl
 
     cfg.tasks = check_tasks(cfg.tasks)
+    work = work_dir(cfg.root)
     if cfg.root.exists():
+        if work.exists() and (cfg.root / "meta" / COLLECTION_FILE).exists():  # killed after the final rename
+            shutil.rmtree(work)
+            return _saved_report(cfg.root)
         raise FileExistsError(f"{cfg.root} already exists; choose another --root or remove it yourself")
+    work.mkdir(parents=True, exist_ok=True)
+    lock = _lock(work, exclusive=True, wait_s=5.0)  # 5 s: the workers of a killed run take up to 0.2 s to stop
+    fcntl.flock(lock, fcntl.LOCK_SH)  # ours now; shared with our workers
+    try:
+        return _collect_locked(cfg, work, show_progress)
+    finally:
+        os.close(lock)
+
+
+def _collect_locked(cfg: CollectionConfig, work: Path, show_progress: bool) -> CollectionReport:
+    from tqdm import tqdm
+
+    resumed = _check_resume(work, cfg)
     start = time.perf_counter()
     workers = max(1, min(cfg.workers, len(cfg.tasks)))
-    shards_dir = cfg.root.parent / f".{cfg.root.name}.shards"
-    if shards_dir.exists():
-        raise FileExistsError(f"{shards_dir} is left from an interrupted run; remove it first")
     total = 2 * cfg.trajectories_per_task * len(cfg.tasks)
     bar = tqdm(total=total, desc="trajectories", unit="traj", disable=not show_progress)
+    if resumed and show_progress:
+        bar.write(f"resuming the interrupted collection in {work}")
     if workers == 1:
-        report = _collect_into(_create_dataset(cfg.repo_id, cfg.root, cfg), cfg, cfg.tasks, bar.update)
+        report = _collect_pairs(cfg, work, cfg.tasks, bar.update)
     else:
-        report = _collect_parallel(cfg, workers, shards_dir, bar)
+        report = _collect_parallel(cfg, workers, work, bar)
     bar.close()
-    write_task_table(cfg.root, default_registry(), cfg.tasks)
     report.seconds = time.perf_counter() - start
-    (cfg.root / "meta" / "ariel_collection.json").write_text(
+    _assemble(cfg, work, report)
+    return report
+
+
+COLLECTION_FILE = "ariel_collection.json"
+
+
+def _saved_report(root: Path) -> CollectionReport:
+    saved = json.loads((root / "meta" / COLLECTION_FILE).read_text())
+    report = CollectionReport(frames=saved["frames"], external_resets=saved["external_resets"],
+                              seconds=saved["seconds"])  # fmt: skip
+    for task, stats in saved["per_task"].items():
+        report.per_task[task] = TaskStats(stats["trajectories"], stats["successes"])
+    return report
+
+
+def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport) -> None:
+    """The pairs' datasets merged into one, with the task table and the report, renamed to ``cfg.root``."""
+    from lerobot.datasets.dataset_tools import merge_datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = work / "assembled"
+    shutil.rmtree(out, ignore_errors=True)
+    roots = [work / forward / "dataset" for forward in cfg.tasks]
+    if len(roots) == 1:
+        shutil.copytree(roots[0], out)
+    else:
+        parts = [LeRobotDataset(f"{cfg.repo_id}-{f}", root=r) for f, r in zip(cfg.tasks, roots, strict=True)]
+        merge_datasets(parts, output_repo_id=cfg.repo_id, output_dir=out)
+    write_task_table(out, default_registry(), cfg.tasks)
+    (out / "meta" / COLLECTION_FILE).write_text(
         json.dumps(
             {
-                "config": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()},
+                "config": _settings(cfg) | {"workers": cfg.workers},
                 "per_task": {k: asdict(v) | {"success_rate": v.success_rate} for k, v in report.per_task.items()},
                 "frames": report.frames,
                 "external_resets": report.external_resets,
@@ -254,12 +488,7 @@ def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionRepo
             indent=2,
         )
     )
-    return report
+    os.replace(out, cfg.root)  # the dataset appears whole or not at all
+    shutil.rmtree(work)
 
 
-def _merge_shards(cfg: CollectionConfig, shard_roots: list[Path]) -> None:
-    from lerobot.datasets.dataset_tools import merge_datasets
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    shards = [LeRobotDataset(f"{cfg.repo_id}-shard{w}", root=r) for w, r in enumerate(shard_roots)]
-    merge_datasets(shards, output_repo_id=cfg.repo_id, output_dir=cfg.root)

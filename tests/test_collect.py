@@ -1,6 +1,7 @@
 """ariel-collect: reset-free scripted collection into a LeRobotDataset, run for real on small data."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 from _cli import collect_tiny
 
-from lerobot_ariel.collect import CollectionConfig, collect_pair
+from lerobot_ariel.collect import CollectionConfig, PairLog, collect_pair
 from lerobot_ariel.dataset_schema import read_task_table
 
 
@@ -19,25 +20,25 @@ def _cli(*args, cwd=None):
 
 
 class _RecordingDataset:
-    """Stands in for LeRobotDataset.add_frame/save_episode to inspect what collection writes."""
+    """What collection wrote, read back from its per-trajectory files as the dataset's frames."""
 
-    def __init__(self):
-        self.episodes, self._frames = [], []
+    def __init__(self, directory):
+        self.log = PairLog(directory)
 
-    def add_frame(self, frame):
-        self._frames.append(frame)
-
-    def save_episode(self):
-        self.episodes.append(self._frames)
-        self._frames = []
+    @property
+    def episodes(self):
+        return [
+            [{**{k: v[t] for k, v in frames.items()}, "task": task} for t in range(len(frames["action"]))]
+            for task, frames in self.log.episodes()
+        ]
 
 
 def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
     cfg = CollectionConfig(
         repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=6, steps=30, external_reset_every=4
     )
-    ds = _RecordingDataset()
-    report = collect_pair("cube_in_box", cfg, ds, seed=3)
+    ds = _RecordingDataset(tmp_path / "log1")
+    report = collect_pair("cube_in_box", cfg, ds.log, seed=3)
     assert report.per_task["cube_in_box"].trajectories == 6
     assert report.per_task["cube_out_of_box"].trajectories == 6
     assert len(ds.episodes) == 12 and all(len(ep) == 30 for ep in ds.episodes)
@@ -59,22 +60,22 @@ def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
 def test_state_only_collection_with_the_papers_scripted_policy(tmp_path):
     """--no-images writes no camera; --no-align-yaw is the paper's scripted policy (it never turns the gripper)."""
     kw = dict(repo_id="x/y", root=tmp_path, tasks=["lego_on_plate"], trajectories_per_task=2, steps=20, noise=0.0)
-    ds = _RecordingDataset()
-    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False, align_yaw=False), ds, seed=1)
+    ds = _RecordingDataset(tmp_path / "log2")
+    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False, align_yaw=False), ds.log, seed=1)
     frames = [f for ep in ds.episodes for f in ep]
     assert not any(k.startswith("observation.images") for k in frames[0])
     assert frames[0]["observation.environment_state"].shape == (28,)
     no_turn = np.abs([f["action"][5] for f in frames]).max()
-    ds = _RecordingDataset()
-    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False), ds, seed=1)
+    ds = _RecordingDataset(tmp_path / "log3")
+    collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False), ds.log, seed=1)
     turn = np.abs([f["action"][5] for ep in ds.episodes for f in ep]).max()
     assert no_turn < 0.1 < turn
 
 
 def test_next_observation_columns_hold_the_following_frame(tmp_path):
     kw = dict(repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=2, steps=6)
-    ds = _RecordingDataset()
-    collect_pair("cube_in_box", CollectionConfig(**kw, with_images=False, next_observations=True), ds, seed=2)
+    ds = _RecordingDataset(tmp_path / "log4")
+    collect_pair("cube_in_box", CollectionConfig(**kw, with_images=False, next_observations=True), ds.log, seed=2)
     for ep in ds.episodes:
         for f, g in zip(ep, ep[1:], strict=False):
             for key in ("observation.state", "observation.environment_state"):
@@ -138,7 +139,7 @@ def test_ariel_collect_in_parallel_merges_one_dataset(tmp_path):
         "put the cube in the box",
         "take the cube out of the box",
     }
-    assert not any(p.name.endswith(".shards") for p in tmp_path.iterdir())
+    assert [p.name for p in tmp_path.iterdir()] == ["prior"]  # the work dir is gone
 
 
 def test_ariel_collect_bad_input_leaves_data_alone(tmp_path):
@@ -163,3 +164,70 @@ def test_backward_names_resolve_to_their_pair(key):
     from lerobot_ariel.collect import check_tasks
 
     assert check_tasks([key, "cube_in_box"]) == ["cube_in_box"]
+
+
+def _log_contents(directory):
+    return [(task, {k: v.copy() for k, v in frames.items()}) for task, frames in PairLog(directory).episodes()]
+
+
+@pytest.mark.parametrize("cut", [1, 4, 6, 9])
+def test_a_pair_cut_short_resumes_into_the_same_trajectories(tmp_path, cut):
+    """Killed after ``cut`` trajectories (mid-segment or on a segment's edge), the resumed pair is bit-identical."""
+    cfg = CollectionConfig(repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=5, steps=12,
+                           external_reset_every=3, with_images=False)  # fmt: skip
+    collect_pair("cube_in_box", cfg, PairLog(tmp_path / "whole"), seed=5)
+    whole = _log_contents(tmp_path / "whole")
+    cut_log = PairLog(tmp_path / "cut")
+    collect_pair("cube_in_box", cfg, cut_log, seed=5)
+    cut_log.truncate(cut)
+    (tmp_path / "cut" / "done.json").unlink()
+    (tmp_path / "cut" / f"{cut:07d}.npz.partial").write_bytes(b"PK\x03\x04 half a zip")  # the one in flight
+    ticks = []
+    report = collect_pair("cube_in_box", cfg, PairLog(tmp_path / "cut"), seed=5, progress=ticks.append)
+    assert sum(ticks) == len(whole) == 10
+    resumed = _log_contents(tmp_path / "cut")
+    assert [t for t, _ in resumed] == [t for t, _ in whole]
+    for (_, a), (_, b) in zip(resumed, whole, strict=True):
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    assert report.per_task["cube_in_box"].trajectories == 5 and not list((tmp_path / "cut").glob("*.partial"))
+
+
+def test_a_torn_trajectory_file_is_dropped_with_what_follows(tmp_path):
+    cfg = CollectionConfig(repo_id="x/y", root=tmp_path, tasks=["cube_in_box"], trajectories_per_task=2, steps=5,
+                           with_images=False)  # fmt: skip
+    collect_pair("cube_in_box", cfg, PairLog(tmp_path / "p"), seed=1)
+    (tmp_path / "p" / "0000001.npz").write_bytes(b"not a zip")  # a power cut after the rename
+    assert len(PairLog(tmp_path / "p")) == 1
+
+
+def test_ariel_collect_resumes_only_with_the_same_settings(tmp_path):
+    root = tmp_path / "prior"
+    work = tmp_path / ".prior.partial"
+    work.mkdir()
+    (work / "collection.json").write_text(json.dumps({"steps": 99}))
+    (work / "cube_in_box").mkdir()
+    res = _cli("--root", str(root), "--tasks", "cube_in_box", "--trajectories-per-task", "1", "--no-images")
+    assert res.returncode == 2, res.stderr
+    line = res.stderr.strip().splitlines()[-1]
+    assert line.startswith("ariel-collect: error:") and "other settings" in line and "same flags" in line
+    assert (work / "cube_in_box").exists() and not root.exists()  # nothing touched
+
+
+def test_ariel_collect_waits_for_no_one_but_refuses_a_second_writer(tmp_path):
+    import fcntl
+
+    from lerobot_ariel.collect import collect, work_dir
+
+    root = tmp_path / "prior"
+    work = work_dir(root)
+    work.mkdir()
+    fd = os.open(work / "lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_SH)  # a live run (or one of its workers) holds it
+    try:
+        cfg = CollectionConfig(repo_id="x/y", root=root, tasks=["cube_in_box"], trajectories_per_task=1, steps=3,
+                               with_images=False)  # fmt: skip
+        with pytest.raises(FileExistsError, match="another ariel-collect is writing"):
+            collect(cfg, show_progress=False)
+    finally:
+        os.close(fd)
+    assert not root.exists()

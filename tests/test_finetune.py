@@ -472,10 +472,7 @@ def test_sigkill_mid_training_then_resume_keeps_every_trajectory(offline, tmp_pa
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
 
-    rec = TrajectoryRecorder.__new__(TrajectoryRecorder)  # read what is on disk, as the resumed run will
-    rec.root, rec.repo_id = out / "online_data", "local/x"
-    rec.pending_dir = out / "online_data_pending"
-    rec._recover()
+    rec = TrajectoryRecorder(out / "online_data", "local/x", {}, {})  # read what is on disk, as the resumed run will
     before = [z for _, z, *_ in rec.trajectories(["observation.state", "observation.environment_state"])]
     assert len(before) >= 11
 

@@ -3,12 +3,12 @@
 LeRobot keeps a data file's parquet writer open until ``finalize()``, and a parquet file without its
 footer is unreadable, so a crash while a dataset is open loses everything since it was opened; and
 reopening with ``LeRobotDataset.resume`` costs ~1 s on 2 cores, growing with the number of episodes.
-So a finished trajectory is first written atomically to ``pending/<trial>.npz`` (milliseconds), and
-every ``flush_every`` trajectories the pending ones are appended to the dataset in one
-resume-save-finalize. That append is a transaction: ``meta/`` is copied to ``meta.bak`` first and
-removed after ``finalize()``; a run killed in between finds ``meta.bak`` on resume, restores it (the
-half-written data file is overwritten by the next append) and appends the still-pending trajectories
-again. A SIGKILL loses at most the trajectory in flight.
+So a finished trajectory is first written atomically to ``<root>_pending/<trial>.npz`` (milliseconds),
+and every ``flush_every`` trajectories the pending ones are appended to the dataset in one transaction
+(``committed_append`` in ``dataset_txn.py``): the new dataset is built beside the committed one and
+swapped in, so a SIGKILL at any instant leaves the committed dataset or the new one, never a mix.
+Episode ``i`` of the online dataset is trial ``i``, which is how a pending file that a commit already
+holds is recognised (and dropped) after a kill between the commit and its clean-up.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..collect import FPS, ROBOT_TYPE
+from ..dataset_txn import DatasetTransaction
 from ..dataset_schema import DONE, REWARD, TASK_TABLE_FILE, features
 from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
 
@@ -44,6 +45,7 @@ class TrajectoryRecorder:
         self.flush_every = flush_every
         self.pending_dir = self.root.parent / (self.root.name + "_pending")
         self.pending_dir.mkdir(parents=True, exist_ok=True)
+        self.txn = DatasetTransaction(self.root)
         self._recover()
 
     # ---- state on disk -------------------------------------------------------------------------
@@ -51,23 +53,19 @@ class TrajectoryRecorder:
     def _meta(self) -> Path:
         return self.root / "meta"
 
-    @property
-    def _backup(self) -> Path:
-        return self.root / "meta.bak"
-
     def _exists(self) -> bool:
         return (self._meta / "info.json").exists()
 
     def _recover(self) -> None:
-        """Undo an append that was killed before its finalize()."""
-        if self._backup.exists():
-            shutil.rmtree(self._meta, ignore_errors=True)
-            os.replace(self._backup, self._meta)
-        elif self.root.exists() and not self._exists() and any(self.root.iterdir()):
-            # killed while the dataset was first being created: nothing of it is committed yet
-            shutil.rmtree(self.root)
+        """Finish or undo an append cut short, and drop what a kill left half-written or already committed."""
+        _recover_legacy_backup(self.root)
+        self.txn.recover()
         for partial in self.pending_dir.glob("*" + _PARTIAL):  # killed mid-write: that trajectory was in flight
             partial.unlink()
+        committed = self.num_episodes
+        for path in self.pending():  # killed after a commit, before its pending files were removed
+            if int(path.stem) < committed:
+                path.unlink()
 
     def pending(self) -> list[Path]:
         return sorted(self.pending_dir.glob("*.npz"))  # a partial write ends in _PARTIAL, never in .npz
@@ -95,40 +93,30 @@ class TrajectoryRecorder:
 
     def flush(self) -> int:
         """Append every pending trajectory to the LeRobotDataset (one transaction); returns how many."""
+        from datasets.utils.logging import disable_progress_bar
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         paths = self.pending()
         if not paths:
             return 0
-        if self._exists():
-            shutil.rmtree(self._backup, ignore_errors=True)
-            shutil.copytree(self._meta, self._backup)
-            ds = LeRobotDataset.resume(self.repo_id, root=self.root)
-        else:
-            ds = LeRobotDataset.create(
-                repo_id=self.repo_id, fps=FPS, features=self.feats, root=self.root, robot_type=ROBOT_TYPE,
-                use_videos=False,
-            )  # fmt: skip
-        from datasets.utils.logging import disable_progress_bar
-
-        disable_progress_bar()  # LeRobot's loaders switch the bars back on
-        for path in paths:
-            task, z, backward, external, frames = load_pending(path)
-            keys = [k for k in ds.meta.features if k in frames]
-            for t in range(len(frames[REWARD])):
-                frame = {k: frames[k][t] for k in keys}
-                frame[REWARD] = np.asarray([frames[REWARD][t]], np.float32)
-                frame[DONE] = np.asarray([frames[DONE][t]], bool)
-                frame[TASK_EMBEDDING] = z
-                frame[DIRECTION] = np.asarray([int(backward)], np.int64)
-                frame[EXTERNAL_RESET] = np.asarray([external], bool)
-                frame["task"] = task
-                ds.add_frame(frame)
-            ds.save_episode()
-        ds.finalize()
-        (self.root / TASK_TABLE_FILE).write_text(json.dumps(self.task_table, indent=2, sort_keys=True))
-        shutil.rmtree(self._backup, ignore_errors=True)  # committed
-        for path in paths:
+        first = self.num_episodes
+        if int(paths[0].stem) != first:
+            raise RuntimeError(f"{self.pending_dir}: the next trajectory is trial {int(paths[0].stem)}, "
+                               f"but the dataset holds {first} episodes")  # fmt: skip
+        with self.txn.new_version() as staging:
+            if self._exists():
+                ds = LeRobotDataset.resume(self.repo_id, root=staging)
+            else:
+                ds = LeRobotDataset.create(
+                    repo_id=self.repo_id, fps=FPS, features=self.feats, root=staging, robot_type=ROBOT_TYPE,
+                    use_videos=False,
+                )  # fmt: skip
+            disable_progress_bar()  # LeRobot's loaders switch the bars back on
+            for path in paths:
+                _append_episode(ds, *load_pending(path))
+            ds.finalize()
+            (staging / TASK_TABLE_FILE).write_text(json.dumps(self.task_table, indent=2, sort_keys=True))
+        for path in paths:  # committed: the dataset holds them now
             path.unlink()
         return len(paths)
 
@@ -140,6 +128,40 @@ class TrajectoryRecorder:
         for path in self.pending():
             _, z, backward, external, frames = load_pending(path)
             yield frames, z, backward, external, bool(frames[REWARD].max() > 0)
+
+
+def _append_episode(ds, task: str, z: np.ndarray, backward: bool, external: bool, frames: dict) -> None:
+    keys = [k for k in ds.meta.features if k in frames]
+    for t in range(len(frames[REWARD])):
+        frame = {k: frames[k][t] for k in keys}
+        frame[REWARD] = np.asarray([frames[REWARD][t]], np.float32)
+        frame[DONE] = np.asarray([frames[DONE][t]], bool)
+        frame[TASK_EMBEDDING] = z
+        frame[DIRECTION] = np.asarray([int(backward)], np.int64)
+        frame[EXTERNAL_RESET] = np.asarray([external], bool)
+        frame["task"] = task
+        ds.add_frame(frame)
+    ds.save_episode()
+
+
+def _recover_legacy_backup(root: Path) -> None:
+    """Runs written before the transactions kept ``meta.bak`` during an append: restore it and drop the data
+    files its episodes do not name (the torn file of the append that was killed)."""
+    backup = root / "meta.bak"
+    if not backup.exists():
+        return
+    import pyarrow.parquet as pq
+
+    shutil.rmtree(root / "meta", ignore_errors=True)
+    os.replace(backup, root / "meta")
+    named = set()
+    for f in (root / "meta" / "episodes").rglob("*.parquet"):
+        t = pq.read_table(f, columns=["data/chunk_index", "data/file_index"]).to_pydict()
+        named.update(zip(t["data/chunk_index"], t["data/file_index"], strict=True))
+    for f in (root / "data").rglob("*.parquet"):
+        chunk, file = int(f.parent.name.split("-")[1]), int(f.stem.split("-")[1])
+        if (chunk, file) not in named:
+            f.unlink()
 
 
 def load_pending(path: Path):
