@@ -8,6 +8,7 @@ action), so it is not sampled as a transition.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,14 +89,29 @@ def _decode(column) -> np.ndarray:
     return out
 
 
-def frames_table(ds):
-    """The arrow table behind a LeRobotDataset, in frame-index order."""
-    table = ds.hf_dataset.data
-    table = getattr(table, "table", table)  # the pyarrow table inside datasets' wrapper
+def _in_index_order(table):
     order = np.argsort(np.asarray(table.column("index")))
     if not np.array_equal(order, np.arange(len(order))):
         table = table.take(order)
     return table
+
+
+def read_local_dataset(root: str | Path):
+    """(frames table in index order, features, task strings by task_index) of a local LeRobotDataset, read
+    with pyarrow alone: LeRobot's loader builds a datasets.Dataset first, ~1 s more on 2 cores, which a
+    resumed run waits for before it can act."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    root = Path(root)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    files = sorted((root / "data").glob("*/*.parquet"))
+    if not files:
+        raise ValueError(f"{root}: no data files under data/")
+    table = _in_index_order(pa.concat_tables([pq.read_table(f) for f in files]))
+    tasks_table = pq.read_table(root / "meta" / "tasks.parquet").to_pydict()
+    by_index = dict(zip(tasks_table["task_index"], tasks_table["task"], strict=True))
+    return table, info["features"], [by_index[i] for i in range(len(by_index))]
 
 
 def column_array(table, key: str) -> np.ndarray:
@@ -111,18 +127,14 @@ def column_array(table, key: str) -> np.ndarray:
 
 
 def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> TransitionStore:
-    """Open the dataset with LeRobot, then bring its columns into memory in bulk."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    ds = LeRobotDataset(repo_id, root=root)
-    feats = ds.meta.features
+    """Bring a local LeRobotDataset's columns into memory in bulk (``repo_id`` names it in messages only)."""
+    table, feats, tasks = read_local_dataset(root)
     for key in (REWARD, DONE):
         if key not in feats:
             raise ValueError(f"{root}: no '{key}' feature; the transition store needs rewards and done flags")
     cams = [k for k, v in feats.items() if k.startswith("observation.images.")]
     if any(feats[k]["dtype"] == "video" for k in cams):
         raise ValueError(f"{root}: video features are not supported by the in-memory store yet; collect with images")
-    table = frames_table(ds)
     episode = np.asarray(table.column("episode_index"))
     numeric = {k: column_array(table, k).astype(np.float32) for k in NUMERIC if k in feats}
     store = TransitionStore(
@@ -132,6 +144,6 @@ def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> T
         done=np.asarray(table.column(DONE)).reshape(-1).astype(bool),
         task_index=np.asarray(table.column("task_index")).astype(np.int16),
         has_next=np.r_[episode[1:] == episode[:-1], False],
-        tasks=list(ds.meta.tasks.index),
+        tasks=tasks,
     )
     return store

@@ -27,3 +27,22 @@ def make_env():
     yield _make
     for env in envs:
         env.close()
+
+
+@pytest.fixture(scope="session")
+def offline(tmp_path_factory):
+    """A tiny state-based prior dataset and an ariel policy trained on it for 2 steps: (data, pretrained_model)."""
+    from _cli import collect_tiny, run_cli
+
+    base = tmp_path_factory.mktemp("finetune")
+    data = base / "prior"
+    collect_tiny(data, "duck_in_bowl", 3, 8, "local/ft_prior", 1, "--no-images")
+    out = base / "train"
+    res = run_cli(
+        "lerobot-train", "--policy.type=ariel", "--policy.device=cpu", "--policy.push_to_hub=false",
+        "--policy.encoder=mlp", "--policy.mlp_hidden_dims=[32,32]", "--num_workers=0", "--wandb.enable=false",
+        "--batch_size=8", "--steps=2", "--save_freq=2", "--dataset.repo_id=local/ft_prior", f"--dataset.root={data}",
+        f"--output_dir={out}",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    return data, out / "checkpoints" / "last" / "pretrained_model"

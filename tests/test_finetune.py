@@ -57,22 +57,6 @@ def test_cem_settings_reject_bad_values():
 
 
 # ---- the offline policy the online phase starts from ----------------------------------------------
-@pytest.fixture(scope="module")
-def offline(tmp_path_factory):
-    base = tmp_path_factory.mktemp("finetune")
-    data = base / "prior"
-    collect_tiny(data, "duck_in_bowl", 3, 8, "local/ft_prior", 1, "--no-images")
-    out = base / "train"
-    res = run_cli(
-        "lerobot-train", "--policy.type=ariel", "--policy.device=cpu", "--policy.push_to_hub=false",
-        "--policy.encoder=mlp", "--policy.mlp_hidden_dims=[32,32]", "--num_workers=0", "--wandb.enable=false",
-        "--batch_size=8", "--steps=2", "--save_freq=2", "--dataset.repo_id=local/ft_prior", f"--dataset.root={data}",
-        f"--output_dir={out}",
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr[-3000:]
-    return data, out / "checkpoints" / "last" / "pretrained_model"
-
-
 class ScheduledEnv:
     """A TrialEnv whose trials succeed on a fixed schedule (no physics): for Algorithm 1's bookkeeping."""
 

@@ -15,7 +15,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.mixture import GaussianMixture
 
 
 @dataclass
@@ -53,6 +52,8 @@ class TaskEmbeddingCEM:
         z = np.asarray(z, dtype=np.float64)
         if z.ndim != 2 or z.shape[1] != self.dim:
             raise ValueError(f"CEM {self.name}: expected z of shape (N, {self.dim}), got {z.shape}")
+        from sklearn.mixture import GaussianMixture  # here: its import costs a resumed run ~1 s before acting
+
         n_components = max(1, min(n_components, len(np.unique(z, axis=0))))
         gmm = GaussianMixture(
             n_components=n_components,
@@ -119,7 +120,7 @@ class TaskEmbeddingCEM:
         return int(np.argmax(self.means[int(np.argmax(self.weights))]))
 
 
-def _full_covariances(gmm: GaussianMixture) -> np.ndarray:
+def _full_covariances(gmm) -> np.ndarray:
     k, d = gmm.means_.shape
     cov = gmm.covariances_
     if gmm.covariance_type == "full":

@@ -96,11 +96,16 @@ class Finetuner:
 
         # ---- where to resume from (the networks of the last checkpoint, if any)
         self.state = LoopState()
-        ckpt = self._last_checkpoint() if cfg.resume else None
         if not cfg.resume and (self.out / LOOP_STATE).exists():
             raise FinetuneError(f"{self.out} holds a fine-tuning run: add --resume=true, or choose another output_dir")
-        if cfg.resume and not (self.out / LOOP_STATE).exists():
-            raise FinetuneError(f"--resume=true but {self.out / LOOP_STATE} does not exist: nothing to resume")
+        self.resuming = cfg.resume and (self.out / LOOP_STATE).exists()
+        if cfg.resume and not self.resuming:
+            pending = self.out / (ONLINE_DATA + "_pending")
+            if (self.out / ONLINE_DATA / "meta").exists() or any(pending.glob("*.npz")):
+                raise FinetuneError(f"{self.out} has online data but no {LOOP_STATE}: it is not a run this can resume")
+            # killed in start-up, before the loop state was first written: nothing to resume, start afresh
+            print(f"[ariel-finetune] nothing to resume in {self.out} yet: starting the run", flush=True)
+        ckpt = self._last_checkpoint() if self.resuming else None
         policy_dir = ckpt / "pretrained_model" if ckpt else Path(cfg.policy.pretrained_path)
 
         # config=cfg.policy: the --policy.* overrides (lr, beta, ...) apply to the loaded networks
@@ -144,7 +149,9 @@ class Finetuner:
         self.cem = {
             d: TaskEmbeddingCEM(d, self.z_dim, cfg.cem, seed=cfg.seed + i) for i, d in enumerate((FORWARD, BACKWARD))
         }
-        self._init_cem()
+        saved = json.loads((self.out / LOOP_STATE).read_text()) if self.resuming else {}
+        if set(saved.get("cem", {})) != set(self.cem):  # resumed: the saved mixtures replace these anyway
+            self._init_cem()
 
         self.optimizer = pcfg.get_optimizer_preset().build(self.policy.get_optim_params())
         self.anchor_actor = None
@@ -158,11 +165,12 @@ class Finetuner:
         # The Polyak-averaged actor that acts and is deployed. A checkpoint's pretrained_model holds it (what
         # lerobot-eval should run); the trained actor rides in training_state.pt (see _resume).
         self.ema_actor = copy.deepcopy(self.policy.actor).eval().requires_grad_(False) if cfg.actor_ema else None
-        if cfg.resume:
-            self._resume(ckpt)
+        if self.resuming:
+            self._resume(ckpt, saved)
         else:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / "finetune_config.json").write_text(json.dumps(_jsonable(cfg), indent=2))
+            self._save_loop_state()  # from here on the run can be resumed
         self.logger = _MetricsLogger(self.out, cfg)
 
     # ---- setup helpers -------------------------------------------------------------------------
@@ -524,11 +532,10 @@ class Finetuner:
             return None
         return self.out / CHECKPOINTS / marker.read_text().strip()
 
-    def _resume(self, ckpt: Path | None) -> None:
-        saved = json.loads((self.out / LOOP_STATE).read_text())
+    def _resume(self, ckpt: Path | None, saved: dict) -> None:
         st = LoopState(**saved)
         if ckpt is not None:
-            blob = torch.load(ckpt / "training_state.pt", weights_only=False)
+            blob = torch.load(ckpt / "training_state.pt", weights_only=True)  # tensors and plain containers only
             self.optimizer.load_state_dict(blob["optimizer"])
             torch.set_rng_state(blob["torch_rng"])
             if self.ema_actor is not None:  # the networks just loaded hold the averaged actor
@@ -552,7 +559,8 @@ class Finetuner:
                 scheduled = i % self.cfg.external_reset_every == 0
                 reason = ("scheduled" if scheduled else "unscheduled") if external else None
                 self._bookkeep(d, z, success, reason, list(frames[REWARD]))
-        self.recorder.flush()
+        # Pending trajectories stay pending (they are safe on disk): the next append takes them along, so
+        # the first new trial does not wait for one.
         # The scene itself was lost with the process: a person sets it up again (not counted as a trial).
         self.env.set_direction(self.state.direction)
         self.env.external_reset()

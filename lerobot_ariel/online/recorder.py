@@ -171,11 +171,9 @@ def load_pending(path: Path):
 
 
 def read_dataset_trajectories(root: Path, repo_id: str, obs_keys: list[str]):
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from ..replay import column_array, read_local_dataset
 
-    from ..replay import column_array, frames_table
-
-    table = frames_table(LeRobotDataset(repo_id, root=root))
+    table, _, _ = read_local_dataset(root)
     episode = np.asarray(table.column("episode_index"))
     cols = {
         k: column_array(table, k)

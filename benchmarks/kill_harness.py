@@ -1,0 +1,303 @@
+"""Kill ``ariel-finetune`` or ``ariel-collect`` with SIGKILL at random instants, resume each time, check nothing is lost.
+
+    python benchmarks/kill_harness.py finetune --policy PATH --prior ROOT [--kills 20 --trials 60]
+    python benchmarks/kill_harness.py collect [--kills 20 --tasks cube_in_box,duck_in_bowl --trajectories 40]
+
+First one uninterrupted reference run measures the run's length. Then the same command is started again and
+again (the very command a supervisor would rerun: ``--resume=true`` for fine-tuning, the unchanged command
+for collection), each attempt killed after a delay drawn uniformly over what is left of the run, start-up
+included; after ``--kills`` kills it runs to the end. After every kill the trajectories on disk are read as
+the next run will read them, and must extend those seen after the kill before (nothing finished is lost).
+At the end:
+- fine-tuning: one episode per trial, in trial order, each agreeing with the loop history (direction, task
+  vector, external reset); no duplicates, nothing pending, no half-committed folder left;
+- collection: the dataset equals the reference run's, frame for frame, and the work folder is gone.
+It prints a table of the figures (kills, resumes, lost, duplicated, time from process start to the first new
+trial of each resume) and exits non-zero if a check fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+BIN = Path(sys.executable).parent
+STATE_KEYS = ["observation.state", "observation.environment_state"]
+
+
+class Attempt:
+    """One start of the command, its stdout lines time-stamped from the start."""
+
+    def __init__(self, cmd: list[str], log: Path):
+        self.start = time.monotonic()
+        self.lines: list[tuple[float, str]] = []
+        self.log = open(log, "a")  # noqa: SIM115 - closed in wait()
+        env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.log, text=True, env=env)
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append((time.monotonic() - self.start, line.rstrip()))
+            self.log.write(line)
+
+    def wait(self, timeout: float | None) -> bool:
+        """True if it ended by itself within ``timeout``; else it is killed with SIGKILL."""
+        try:
+            self.proc.wait(timeout=timeout)
+            ended = True
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            ended = False
+        self.reader.join(5)
+        self.log.close()
+        return ended
+
+    def first(self, text: str) -> float | None:
+        return next((t for t, line in self.lines if text in line), None)
+
+
+def _wait_for(path: Path, proc: subprocess.Popen, start: float, timeout: float = 1800) -> float:
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() - start > timeout:
+            raise SystemExit(f"kill_harness: the reference run ended before {path} appeared")
+        time.sleep(0.02)
+    return time.monotonic() - start
+
+
+# ---- fine-tuning ---------------------------------------------------------------------------------
+def finetune_snapshot(out: Path) -> list[tuple]:
+    """What a resumed run will find: (direction, task-vector argmax, external, first action) per trajectory."""
+    from lerobot_ariel.online.recorder import TrajectoryRecorder
+
+    rec = TrajectoryRecorder(out / "online_data", "local/x", {}, {}, flush_every=10**9)  # recovers, as a resume does
+    return [
+        (bool(backward), int(np.argmax(z)), bool(external), tuple(np.round(frames["action"][0], 5)))
+        for frames, z, backward, external, _ in rec.trajectories(STATE_KEYS)
+    ]
+
+
+def check_finetune(out: Path, trials: int, snapshot: list[tuple]) -> list[str]:
+    from lerobot_ariel.online.recorder import TrajectoryRecorder
+
+    problems = []
+    state = json.loads((out / "loop_state.json").read_text())
+    if state["trial"] != trials or [h["trial"] for h in state["history"]] != list(range(trials)):
+        problems.append(f"loop history is not trials 0..{trials - 1}")
+    rec = TrajectoryRecorder(out / "online_data", "local/x", {}, {}, flush_every=10**9)
+    if rec.pending():
+        problems.append(f"{len(rec.pending())} trajectories still pending")
+    if rec.num_episodes != trials:
+        problems.append(f"the online dataset has {rec.num_episodes} episodes for {trials} trials")
+    final = finetune_snapshot(out)
+    if final[: len(snapshot)] != snapshot:
+        problems.append("a trajectory finished before a kill is missing or changed")
+    tasks = json.loads((out / "final" / "pretrained_model" / "config.json").read_text())["tasks"]
+    for i, ((backward, z_arg, external, _), h) in enumerate(zip(final, state["history"], strict=False)):
+        if (backward, tasks[z_arg], external) != (h["direction"] == "backward", h["z_task"], bool(h["external_reset"])):
+            problems.append(f"episode {i} does not agree with trial {i} of the loop history")
+            break
+    leftovers = [p.name for p in out.iterdir() if p.name.startswith("online_data.")]
+    if leftovers:
+        problems.append(f"left behind: {leftovers}")
+    return problems
+
+
+def run_finetune(args, work: Path, rng: random.Random) -> dict:
+    def cmd(out: Path) -> list[str]:
+        return [
+            str(BIN / "ariel-finetune"), f"--policy.path={args.policy}", "--env.type=ariel_widowx",
+            f"--env.task={args.task}", f"--prior.root={args.prior}", f"--output_dir={out}", f"--total_trials={args.trials}",
+            f"--external_reset_every={args.external_reset_every}", f"--warmup_trajectories={args.warmup}",
+            f"--eval_every={args.eval_every}", f"--eval_episodes={args.eval_episodes}",
+            f"--dataset_flush_every={args.flush_every}", "--updates_per_trajectory=5", "--resume=true",
+        ]  # fmt: skip
+
+    ref = Attempt(cmd(work / "reference"), work / "reference.log")
+    startup = _wait_for(work / "reference" / "online_data_pending" / "00000000.npz", ref.proc, ref.start)
+    if not ref.wait(None) or ref.proc.returncode != 0:
+        raise SystemExit(f"kill_harness: the reference run failed; see {work / 'reference.log'}")
+    total = time.monotonic() - ref.start
+    out = work / "killed"
+    return _kill_loop(
+        args, rng, lambda: Attempt(cmd(out), work / "killed.log"), total, startup,
+        done_fraction=lambda: _loop_trial(out) / args.trials,
+        snapshot=lambda: finetune_snapshot(out) if (out / "online_data_pending").exists() else [],
+        extends=lambda old, new: new[: len(old)] == old,
+        check=lambda snap: check_finetune(out, args.trials, snap),
+        resume_marker="resumed at trial",
+    )  # fmt: skip
+
+
+def _loop_trial(out: Path) -> int:
+    try:
+        return json.loads((out / "loop_state.json").read_text())["trial"]
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+# ---- collection ----------------------------------------------------------------------------------
+def collect_snapshot(root: Path) -> dict[str, int]:
+    from lerobot_ariel.collect import work_dir
+
+    work = work_dir(root)
+    if root.exists() and not work.exists():
+        return {"complete": 1}
+    return {p.name: len(list(p.glob("*.npz"))) for p in sorted(work.glob("*")) if p.is_dir()}
+
+
+def _frames(root: Path):
+    from lerobot_ariel.replay import read_local_dataset
+
+    table, _, tasks = read_local_dataset(root)
+    return table.drop_columns([c for c in table.column_names if c == "timestamp"]), tasks
+
+
+def check_collect(root: Path, reference: Path) -> list[str]:
+    from lerobot_ariel.collect import work_dir
+
+    problems = []
+    if work_dir(root).exists():
+        problems.append(f"{work_dir(root)} was left behind")
+    (a, ta), (b, tb) = _frames(root), _frames(reference)
+    if ta != tb:
+        problems.append("the task lists differ from the reference run's")
+    if a.num_rows != b.num_rows:
+        problems.append(f"{a.num_rows} frames, the reference run has {b.num_rows}")
+    elif not a.equals(b):
+        problems.append("the frames differ from the reference run's")
+    return problems
+
+
+def run_collect(args, work: Path, rng: random.Random) -> dict:
+    def cmd(root: Path) -> list[str]:
+        return [
+            str(BIN / "ariel-collect"), "--root", str(root), "--tasks", args.tasks, "--trajectories-per-task",
+            str(args.trajectories), "--steps", str(args.steps), "--external-reset-every", str(args.external_reset_every),
+            "--workers", str(args.workers), "--no-images", "--repo-id", "local/kill_harness",
+        ]  # fmt: skip
+
+    ref_root = work / "reference"
+    ref = Attempt(cmd(ref_root), work / "reference.log")
+    first = sorted(args.tasks.split(","))[0]
+    startup = _wait_for(work / ".reference.partial" / first / "0000000.npz", ref.proc, ref.start)
+    if not ref.wait(None) or ref.proc.returncode != 0:
+        raise SystemExit(f"kill_harness: the reference run failed; see {work / 'reference.log'}")
+    total = time.monotonic() - ref.start
+    root = work / "killed"
+    n_total = 2 * args.trajectories * len(args.tasks.split(","))
+
+    def done_fraction():
+        snap = collect_snapshot(root) if (root.exists() or (work / ".killed.partial").exists()) else {}
+        return 1.0 if "complete" in snap else sum(snap.values()) / n_total
+
+    def extends(old, new):
+        return "complete" in new or all(new.get(k, 0) >= v for k, v in old.items())
+
+    return _kill_loop(
+        args, rng, lambda: Attempt(cmd(root), work / "killed.log"), total, startup, done_fraction,
+        snapshot=lambda: collect_snapshot(root) if (work / ".killed.partial").exists() or root.exists() else {},
+        extends=extends, check=lambda snap: check_collect(root, ref_root), resume_marker=None,
+    )  # fmt: skip
+
+
+# ---- the loop ------------------------------------------------------------------------------------
+def _kill_loop(args, rng, start, total, startup, done_fraction, snapshot, extends, check, resume_marker) -> dict:
+    from tqdm import tqdm
+
+    kills, lost, resumes_ok, resume_s, delays = 0, 0, 0, [], []
+    snap = snapshot()
+    bar = tqdm(total=args.kills, desc="kills", unit="kill")
+    attempts = 0
+    while True:
+        left = startup + (1.0 - done_fraction()) * (total - startup)
+        delay = rng.uniform(0.0, 0.95 * left) if kills < args.kills else None  # 0.95: runs vary in speed
+        attempt = start()
+        attempts += 1
+        ended = attempt.wait(delay)
+        if resume_marker and attempts > 1:
+            t = attempt.first(resume_marker)
+            if t is not None:
+                resume_s.append(t)
+        if ended:
+            if attempt.proc.returncode != 0:
+                return {"error": f"attempt {attempts} exited with {attempt.proc.returncode}", "kills": kills}
+            break
+        kills += 1
+        delays.append(delay)
+        bar.update(1)
+        new = snapshot()
+        if not extends(snap, new):
+            lost += 1
+        snap = new
+        resumes_ok += 1
+    bar.close()
+    problems = check(snap)
+    return {
+        "kills": kills, "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost,
+        "problems": problems, "reference_s": total, "startup_s": startup,
+        "kill_delays_s": [round(d, 2) for d in delays], "resume_to_first_trial_s": [round(t, 2) for t in resume_s],
+    }  # fmt: skip
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=("finetune", "collect"))
+    ap.add_argument("--kills", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0, help="of the kill instants")
+    ap.add_argument("--work", type=Path, default=None, help="scratch folder (default: a new temporary one)")
+    ap.add_argument("--keep", action="store_true", help="keep the scratch folder")
+    ap.add_argument("--policy", type=Path, help="finetune: an offline ariel pretrained_model")
+    ap.add_argument("--prior", type=Path, help="finetune: the prior dataset")
+    ap.add_argument("--task", default="duck_in_box")
+    ap.add_argument("--trials", type=int, default=60)
+    ap.add_argument("--warmup", type=int, default=10)
+    ap.add_argument("--eval-every", type=int, default=20)
+    ap.add_argument("--eval-episodes", type=int, default=2)
+    ap.add_argument("--flush-every", type=int, default=4)
+    ap.add_argument("--external-reset-every", type=int, default=10)
+    ap.add_argument("--tasks", default="cube_in_box,duck_in_bowl", help="collect: forward tasks")
+    ap.add_argument("--trajectories", type=int, default=40, help="collect: per task")
+    ap.add_argument("--steps", type=int, default=20, help="collect: per trajectory")
+    ap.add_argument("--workers", type=int, default=2, help="collect: processes")
+    args = ap.parse_args(argv)
+    if args.what == "finetune" and (args.policy is None or args.prior is None):
+        ap.error("finetune needs --policy and --prior")
+    work = args.work or Path(tempfile.mkdtemp(prefix="ariel-kill-"))
+    work.mkdir(parents=True, exist_ok=True)
+    rng = random.Random(args.seed)
+    t0 = time.monotonic()
+    result = run_finetune(args, work, rng) if args.what == "finetune" else run_collect(args, work, rng)
+    result["wall_s"] = round(time.monotonic() - t0, 1)
+    failed = bool(result.get("error") or result.get("problems") or result.get("lost_events"))
+    print(json.dumps(result, indent=2))
+    rs = result.get("resume_to_first_trial_s") or []
+    print(f"\n| command | kills | resumes ok | lost | problems | reference run | resume -> first new trial |")
+    print("|---|---:|---:|---:|---|---:|---|")
+    timing = f"median {statistics.median(rs):.1f} s, max {max(rs):.1f} s ({len(rs)})" if rs else "-"
+    print(f"| ariel-{args.what} | {result.get('kills')} | {result.get('resumes_ok')} | {result.get('lost_events')} | "
+          f"{'; '.join(result.get('problems') or []) or result.get('error') or 'none'} | "
+          f"{result.get('reference_s', 0):.0f} s | {timing} |")  # fmt: skip
+    if not args.keep and not failed and args.work is None:
+        shutil.rmtree(work, ignore_errors=True)
+    elif failed:
+        print(f"kept for inspection: {work}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
