@@ -23,6 +23,7 @@ import json
 import os
 import random
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -45,7 +46,9 @@ class Attempt:
         self.lines: list[tuple[float, str]] = []
         self.log = open(log, "a")  # noqa: SIM115 - closed in wait()
         env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.log, text=True, env=env)
+        # a session of its own: its process group is the run and every process it starts
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.log, text=True, env=env,
+                                     start_new_session=True)  # fmt: skip
         self.reader = threading.Thread(target=self._read, daemon=True)
         self.reader.start()
 
@@ -60,12 +63,24 @@ class Attempt:
             self.proc.wait(timeout=timeout)
             ended = True
         except subprocess.TimeoutExpired:
-            self.proc.kill()
+            self.proc.kill()  # the main process only, as the OOM killer or a crash would
             self.proc.wait()
             ended = False
         self.reader.join(5)
         self.log.close()
         return ended
+
+    def survivors(self, grace_s: float = 3.0) -> bool:
+        """True if a process the run started outlives it by ``grace_s`` (it is then killed)."""
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(self.proc.pid, 0)
+            except ProcessLookupError:
+                return False
+            time.sleep(0.1)
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        return True
 
     def first(self, text: str) -> float | None:
         return next((t for t, line in self.lines if text in line), None)
@@ -132,15 +147,19 @@ def run_finetune(args, work: Path, rng: random.Random) -> dict:
     if not ref.wait(None) or ref.proc.returncode != 0:
         raise SystemExit(f"kill_harness: the reference run failed; see {work / 'reference.log'}")
     total = time.monotonic() - ref.start
-    out = work / "killed"
-    return _kill_loop(
-        args, rng, lambda: Attempt(cmd(out), work / "killed.log"), total, startup,
-        done_fraction=lambda: _loop_trial(out) / args.trials,
-        snapshot=lambda: finetune_snapshot(out) if (out / "online_data_pending").exists() else [],
-        extends=lambda old, new: new[: len(old)] == old,
-        check=lambda snap: check_finetune(out, args.trials, snap),
-        resume_marker="resumed at trial",
-    )  # fmt: skip
+
+    def one_run(i: int, kills_left: int) -> dict:
+        out = work / f"killed{i}"
+        return _kill_loop(
+            kills_left, rng, lambda: Attempt(cmd(out), work / f"killed{i}.log"), total, startup,
+            done_fraction=lambda: _loop_trial(out) / args.trials,
+            snapshot=lambda: finetune_snapshot(out) if (out / "online_data_pending").exists() else [],
+            extends=lambda old, new: new[: len(old)] == old,
+            check=lambda snap: check_finetune(out, args.trials, snap),
+            resume_marker="resumed at trial",
+        )  # fmt: skip
+
+    return _runs(args.kills, one_run, total, startup)
 
 
 def _loop_trial(out: Path) -> int:
@@ -157,7 +176,12 @@ def collect_snapshot(root: Path) -> dict[str, int]:
     work = work_dir(root)
     if root.exists() and not work.exists():
         return {"complete": 1}
-    return {p.name: len(list(p.glob("*.npz"))) for p in sorted(work.glob("*")) if p.is_dir()}
+    counts = {}
+    for pair in sorted(p for p in work.glob("*") if p.is_dir() and p.name != "assembled"):
+        done = pair / "done.json"  # complete: its trajectory files make way for its dataset
+        counts[pair.name] = sum(s["trajectories"] for s in json.loads(done.read_text())["per_task"].values()) \
+            if done.exists() else len(list(pair.glob("*.npz")))  # fmt: skip
+    return counts
 
 
 def _frames(root: Path):
@@ -198,34 +222,62 @@ def run_collect(args, work: Path, rng: random.Random) -> dict:
     if not ref.wait(None) or ref.proc.returncode != 0:
         raise SystemExit(f"kill_harness: the reference run failed; see {work / 'reference.log'}")
     total = time.monotonic() - ref.start
-    root = work / "killed"
     n_total = 2 * args.trajectories * len(args.tasks.split(","))
 
-    def done_fraction():
-        snap = collect_snapshot(root) if (root.exists() or (work / ".killed.partial").exists()) else {}
-        return 1.0 if "complete" in snap else sum(snap.values()) / n_total
+    def one_run(i: int, kills_left: int) -> dict:
+        root = work / f"killed{i}"
+        partial = work / f".killed{i}.partial"
 
-    def extends(old, new):
-        return "complete" in new or all(new.get(k, 0) >= v for k, v in old.items())
+        def snapshot():
+            return collect_snapshot(root) if partial.exists() or root.exists() else {}
 
-    return _kill_loop(
-        args, rng, lambda: Attempt(cmd(root), work / "killed.log"), total, startup, done_fraction,
-        snapshot=lambda: collect_snapshot(root) if (work / ".killed.partial").exists() or root.exists() else {},
-        extends=extends, check=lambda snap: check_collect(root, ref_root), resume_marker=None,
-    )  # fmt: skip
+        def done_fraction():
+            snap = snapshot()
+            return 1.0 if "complete" in snap else sum(snap.values()) / n_total
+
+        def extends(old, new):
+            return "complete" in new or all(new.get(k, 0) >= v for k, v in old.items())
+
+        return _kill_loop(
+            kills_left, rng, lambda: Attempt(cmd(root), work / f"killed{i}.log"), total, startup, done_fraction,
+            snapshot, extends, check=lambda snap: check_collect(root, ref_root), resume_marker=None,
+        )  # fmt: skip
+
+    return _runs(args.kills, one_run, total, startup)
 
 
 # ---- the loop ------------------------------------------------------------------------------------
-def _kill_loop(args, rng, start, total, startup, done_fraction, snapshot, extends, check, resume_marker) -> dict:
+def _runs(kills: int, one_run, total: float, startup: float) -> dict:
+    """Runs in fresh folders, each killed until it ends, until ``kills`` kills in all (a short run may end
+    before its next kill: the next run takes the rest)."""
     from tqdm import tqdm
 
-    kills, lost, resumes_ok, resume_s, delays = 0, 0, 0, [], []
+    bar = tqdm(total=kills, desc="kills", unit="kill")
+    out = {"kills": 0, "runs": 0, "attempts": 0, "resumes_ok": 0, "lost_events": 0, "problems": [],
+           "kill_delays_s": [], "resume_to_first_trial_s": []}  # fmt: skip
+    while out["kills"] < kills or out["runs"] == 0:
+        r = one_run(out["runs"], kills - out["kills"])
+        out["runs"] += 1
+        bar.update(r["kills"])
+        for k in ("kills", "attempts", "resumes_ok", "lost_events", "problems", "kill_delays_s",
+                  "resume_to_first_trial_s"):  # fmt: skip
+            out[k] += r[k]
+        if r.get("error"):
+            out["error"] = r["error"]
+            break
+    bar.close()
+    out["reference_s"], out["startup_s"] = round(total, 1), round(startup, 1)
+    return out
+
+
+def _kill_loop(kills_wanted, rng, start, total, startup, done_fraction, snapshot, extends, check, resume_marker):
+    """One run: started again and again with the same command, killed ``kills_wanted`` times, then to its end."""
+    kills, lost, resumes_ok, resume_s, delays, orphans = 0, 0, 0, [], [], 0
     snap = snapshot()
-    bar = tqdm(total=args.kills, desc="kills", unit="kill")
     attempts = 0
     while True:
         left = startup + (1.0 - done_fraction()) * (total - startup)
-        delay = rng.uniform(0.0, 0.95 * left) if kills < args.kills else None  # 0.95: runs vary in speed
+        delay = rng.uniform(0.0, left) if kills < kills_wanted else None
         attempt = start()
         attempts += 1
         ended = attempt.wait(delay)
@@ -235,23 +287,24 @@ def _kill_loop(args, rng, start, total, startup, done_fraction, snapshot, extend
                 resume_s.append(t)
         if ended:
             if attempt.proc.returncode != 0:
-                return {"error": f"attempt {attempts} exited with {attempt.proc.returncode}", "kills": kills}
+                return {"error": f"attempt {attempts} exited with {attempt.proc.returncode}", "kills": kills,
+                        "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost, "problems": [],
+                        "kill_delays_s": delays, "resume_to_first_trial_s": resume_s}  # fmt: skip
             break
         kills += 1
-        delays.append(delay)
-        bar.update(1)
+        delays.append(round(delay, 2))
+        if attempt.survivors():
+            orphans += 1
         new = snapshot()
         if not extends(snap, new):
             lost += 1
         snap = new
         resumes_ok += 1
-    bar.close()
     problems = check(snap)
-    return {
-        "kills": kills, "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost,
-        "problems": problems, "reference_s": total, "startup_s": startup,
-        "kill_delays_s": [round(d, 2) for d in delays], "resume_to_first_trial_s": [round(t, 2) for t in resume_s],
-    }  # fmt: skip
+    if orphans:
+        problems.append(f"after {orphans} kills a process of the killed run lived on")
+    return {"kills": kills, "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost, "problems": problems,
+            "kill_delays_s": delays, "resume_to_first_trial_s": [round(t, 2) for t in resume_s]}  # fmt: skip
 
 
 def main(argv=None) -> int:
@@ -286,10 +339,11 @@ def main(argv=None) -> int:
     failed = bool(result.get("error") or result.get("problems") or result.get("lost_events"))
     print(json.dumps(result, indent=2))
     rs = result.get("resume_to_first_trial_s") or []
-    print(f"\n| command | kills | resumes ok | lost | problems | reference run | resume -> first new trial |")
-    print("|---|---:|---:|---:|---|---:|---|")
+    print("\n| command | kills | runs | resumes ok | lost | problems | reference run | resume -> first new trial |")
+    print("|---|---:|---:|---:|---:|---|---:|---|")
     timing = f"median {statistics.median(rs):.1f} s, max {max(rs):.1f} s ({len(rs)})" if rs else "-"
-    print(f"| ariel-{args.what} | {result.get('kills')} | {result.get('resumes_ok')} | {result.get('lost_events')} | "
+    print(f"| ariel-{args.what} | {result.get('kills')} | {result.get('runs')} | {result.get('resumes_ok')} | "
+          f"{result.get('lost_events')} | "
           f"{'; '.join(result.get('problems') or []) or result.get('error') or 'none'} | "
           f"{result.get('reference_s', 0):.0f} s | {timing} |")  # fmt: skip
     if not args.keep and not failed and args.work is None:

@@ -146,19 +146,25 @@ class PairLog:
     def complete(self) -> bool:
         return (self.dir / "done.json").exists()
 
-    def mark_complete(self) -> None:
-        (self.dir / "done.json").write_text(json.dumps({"trajectories": len(self.records)}))
+    def mark_complete(self, steps: int) -> None:
+        """Write the pair's report: once its dataset is built, its trajectory files go."""
+        report = CollectionReport()
+        for r in self.records:
+            stats = report.per_task.setdefault(r["task"], TaskStats())
+            stats.trajectories += 1
+            stats.successes += int(r["success"])
+        report.frames = steps * len(self.records)
+        report.external_resets = self.records[-1]["segment"] + 1 if self.records else 0
+        atomic_write_text(self.dir / "done.json", json.dumps(asdict(report)))
 
+    def report(self) -> CollectionReport:
+        saved = json.loads((self.dir / "done.json").read_text())
+        per_task = {k: TaskStats(**v) for k, v in saved.pop("per_task").items()}
+        return CollectionReport(per_task=per_task, **saved)
 
-def report_of(log: PairLog, steps: int) -> CollectionReport:
-    report = CollectionReport()
-    for r in log.records:
-        stats = report.per_task.setdefault(r["task"], TaskStats())
-        stats.trajectories += 1
-        stats.successes += int(r["success"])
-    report.frames = steps * len(log)
-    report.external_resets = log.records[-1]["segment"] + 1 if log.records else 0
-    return report
+    def drop_trajectory_files(self) -> None:
+        for path in self.dir.glob("*.npz"):
+            path.unlink()
 
 
 def _segment_seeds(pair_seed: int, segment: int) -> tuple[int, int]:
@@ -175,7 +181,9 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
     external reset to bring the scene back (its stored trajectories are checked, not written again), and
     collection goes on from there."""
     if log.complete:
-        return report_of(log, cfg.steps)
+        if progress is not None:
+            progress(2 * cfg.trajectories_per_task)
+        return log.report()
     obs_type = "pixels_state" if cfg.with_images else "state"
     env = WidowXPickPlaceEnv(task=forward, obs_type=obs_type, image_size=cfg.image_size, reset_free=True)
     policy = ScriptedPickPlacePolicy(
@@ -232,8 +240,8 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
                 env.switch_direction()
     finally:
         env.close()
-    log.mark_complete()
-    return report_of(log, cfg.steps)
+    log.mark_complete(cfg.steps)
+    return log.report()
 
 
 def _trajectory(env, policy, obs: dict, cfg: CollectionConfig) -> tuple[dict[str, np.ndarray], dict, bool]:
@@ -306,18 +314,27 @@ def _collect_pairs(cfg: CollectionConfig, work: Path, pairs: list[str], progress
         log = PairLog(work / forward)
         report.merge(collect_pair(forward, cfg, log, _pair_seed(cfg, forward), progress=progress))
         _build_pair_dataset(log, cfg, f"{cfg.repo_id}-{forward}")
+        log.drop_trajectory_files()  # the pair's dataset holds them now (a paper-scale run's would be 1.7 GB)
     return report
 
 
+_progress_queue = None  # a worker's channel to the parent's progress bar (given at the worker's creation)
+
+
+def _init_worker(queue, parent: int) -> None:
+    global _progress_queue
+    _progress_queue = queue
+    _die_with_parent(parent)
+
+
 def _worker(args) -> CollectionReport:
-    cfg, work, pairs, queue, parent = args
+    cfg, work, pairs = args
     import datasets
 
-    _die_with_parent(parent)
     lock = _lock(work, exclusive=False)  # a resumed run waits until this worker is gone
     datasets.disable_progress_bars()  # one progress bar, the parent's
     try:
-        return _collect_pairs(cfg, work, pairs, queue.put)
+        return _collect_pairs(cfg, work, pairs, _progress_queue.put)
     finally:
         os.close(lock)
 
@@ -356,21 +373,32 @@ def _lock(work: Path, exclusive: bool, wait_s: float = 0.0) -> int:
 def _collect_parallel(cfg: CollectionConfig, workers: int, work: Path, bar) -> CollectionReport:
     """Task pairs split over spawned workers; each pair is collected and written on its own."""
     ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager:
-        queue = manager.Queue()
-        jobs = [(cfg, work, cfg.tasks[w::workers], queue, os.getpid()) for w in range(workers)]
-        report = CollectionReport()
-        with ctx.Pool(workers) as pool:
-            result = pool.map_async(_worker, jobs)
-            while not result.ready():
-                result.wait(0.2)
-                while not queue.empty():
-                    bar.update(queue.get())
-            for part in result.get():
-                report.merge(part)
-        while not queue.empty():
-            bar.update(queue.get())
+    # A plain queue handed over at creation, not a Manager: a Manager is one more process, and one that
+    # outlives a killed parent.
+    queue = ctx.Queue()
+    jobs = [(cfg, work, cfg.tasks[w::workers]) for w in range(workers)]
+    report = CollectionReport()
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(queue, os.getpid())) as pool:
+        result = pool.map_async(_worker, jobs)
+        while not result.ready():
+            result.wait(0.2)
+            _drain(queue, bar)
+        for part in result.get():
+            report.merge(part)
+    _drain(queue, bar)
+    queue.close()
+    queue.join_thread()
     return report
+
+
+def _drain(queue, bar) -> None:
+    import queue as queue_mod
+
+    while True:
+        try:
+            bar.update(queue.get_nowait())
+        except queue_mod.Empty:
+            return
 
 
 def work_dir(root: Path) -> Path:
@@ -417,8 +445,8 @@ def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionRepo
     cfg.tasks = check_tasks(cfg.tasks)
     work = work_dir(cfg.root)
     if cfg.root.exists():
-        if work.exists() and (cfg.root / "meta" / COLLECTION_FILE).exists():  # killed after the final rename
-            shutil.rmtree(work)
+        if _collected_here(cfg):  # this very collection, complete (perhaps killed after its final rename)
+            shutil.rmtree(work, ignore_errors=True)
             return _saved_report(cfg.root)
         raise FileExistsError(f"{cfg.root} already exists; choose another --root or remove it yourself")
     work.mkdir(parents=True, exist_ok=True)
@@ -445,12 +473,21 @@ def _collect_locked(cfg: CollectionConfig, work: Path, show_progress: bool) -> C
     else:
         report = _collect_parallel(cfg, workers, work, bar)
     bar.close()
-    report.seconds = time.perf_counter() - start
-    _assemble(cfg, work, report)
+    _assemble(cfg, work, report, start)
     return report
 
 
 COLLECTION_FILE = "ariel_collection.json"
+
+
+def _collected_here(cfg: CollectionConfig) -> bool:
+    """``cfg.root`` is a finished collection with these settings: running the command again is a no-op."""
+    try:
+        saved = json.loads((cfg.root / "meta" / COLLECTION_FILE).read_text())["config"]
+    except (OSError, ValueError, KeyError):
+        return False
+    saved.pop("workers", None)
+    return saved == json.loads(json.dumps(_settings(cfg)))
 
 
 def _saved_report(root: Path) -> CollectionReport:
@@ -462,7 +499,7 @@ def _saved_report(root: Path) -> CollectionReport:
     return report
 
 
-def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport) -> None:
+def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport, start: float) -> None:
     """The pairs' datasets merged into one, with the task table and the report, renamed to ``cfg.root``."""
     from lerobot.datasets.dataset_tools import merge_datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -476,6 +513,7 @@ def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport) -> No
         parts = [LeRobotDataset(f"{cfg.repo_id}-{f}", root=r) for f, r in zip(cfg.tasks, roots, strict=True)]
         merge_datasets(parts, output_repo_id=cfg.repo_id, output_dir=out)
     write_task_table(out, default_registry(), cfg.tasks)
+    report.seconds = time.perf_counter() - start  # this run's: collection, writing and merging
     (out / "meta" / COLLECTION_FILE).write_text(
         json.dumps(
             {

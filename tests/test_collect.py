@@ -124,6 +124,10 @@ def test_ariel_collect_writes_a_lerobot_dataset(tmp_path):
     assert table["put the duck in the bowl"]["reverse"] == "take the duck out of the bowl"
     report = json.loads((root / "meta" / "ariel_collection.json").read_text())
     assert report["per_task"]["duck_in_bowl"]["trajectories"] == 2
+    before = {p: p.stat().st_mtime_ns for p in root.rglob("*")}
+    again = collect_tiny(root, "duck_in_bowl", trajectories=2, steps=6)  # the same command: a finished job
+    assert "| put the duck in the bowl | forward | 2 |" in again.stdout
+    assert {p: p.stat().st_mtime_ns for p in root.rglob("*")} == before
 
 
 def test_ariel_collect_in_parallel_merges_one_dataset(tmp_path):

@@ -483,8 +483,11 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
                 _ft_args(policy_dir, prior, tmp_path / "b")]  # fmt: skip
     res = run_cli("ariel-finetune", *bad_task, "--total_trials=1")
     assert res.returncode != 0 and "backward task" in res.stderr and "duck_in_box" in res.stderr
+    (tmp_path / "c" / "online_data_pending").mkdir(parents=True)
+    (tmp_path / "c" / "online_data_pending" / "00000000.npz").write_bytes(b"someone's")
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "c"), "--resume=true")
-    assert res.returncode != 0 and "nothing to resume" in res.stderr
+    assert res.returncode != 0 and "not a run this can resume" in res.stderr
+    assert (tmp_path / "c" / "online_data_pending" / "00000000.npz").read_bytes() == b"someone's"
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
     assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
     res = run_cli("ariel-finetune", *_ft_args(policy_dir, prior, tmp_path / "e"), "--explore_std_scale=0")
