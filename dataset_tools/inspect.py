@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE, read_task_table
+from lerobot_ariel.errors import ArielError
 
 
-class DatasetError(ValueError):
+class DatasetError(ArielError):
     """A dataset ARIEL cannot use; the message says what to fix."""
 
 
@@ -29,10 +31,36 @@ def load(root: str | Path, repo_id: str = "local/dataset"):
     root = Path(root)
     if not (root / "meta" / "info.json").exists():
         raise DatasetError(f"{root} is not a LeRobotDataset (no meta/info.json)")
+    check_local_files(root)
     try:
         return LeRobotDataset(repo_id, root=root)
     except Exception as e:  # LeRobot raises many kinds for broken datasets
+        if type(e).__module__.split(".")[0] in ("huggingface_hub", "requests", "httpx"):
+            raise DatasetError(
+                f"{root} is incomplete: LeRobot did not find all of its files there and tried the Hub "
+                f"({type(e).__name__}); copy the whole dataset directory"
+            ) from e
         raise DatasetError(f"{root} could not be loaded as a LeRobotDataset: {type(e).__name__}: {e}") from e
+
+
+def check_local_files(root: Path) -> None:
+    """Name the first missing part of a local dataset. LeRobot, missing one, asks the Hub for it instead,
+    which offline or for a local-only dataset ends in a network error about some repository."""
+    try:
+        info = json.loads((root / "meta" / "info.json").read_text())
+    except (OSError, ValueError) as e:
+        raise DatasetError(f"{root}/meta/info.json is not readable JSON: {e}") from e
+    parts = [("meta/tasks.parquet file", "its task strings"), ("meta/episodes/ folder", "its episode index"),
+             ("data/ folder", "its frames")]  # fmt: skip
+    feats = info.get("features") or {}
+    videos = sorted(k for k, f in feats.items() if isinstance(f, dict) and f.get("dtype") == "video")
+    if videos:
+        parts.append(("videos/ folder", f"the frames of {', '.join(videos)}"))
+    for part, what in parts:
+        if not (root / part.split()[0]).exists():
+            raise DatasetError(f"{root} has no {part} ({what}): copy the whole dataset directory, not only part of it")
+    if not any((root / "data").rglob("*.parquet")):
+        raise DatasetError(f"{root}/data holds no .parquet files: the dataset's frames are missing")
 
 
 def validate(ds) -> list[TaskSummary]:

@@ -4,9 +4,16 @@ Importing this package registers with LeRobot and gymnasium:
 - the env config type ``ariel_widowx`` (``--env.type=ariel_widowx``),
 - the gymnasium env ``gym_ariel_widowx/PickPlace-v0``,
 - the policy type ``ariel`` (``--policy.type=ariel``).
+
+It also makes the package's own errors (:class:`lerobot_ariel.errors.ArielError`) print as one line when
+uncaught, in LeRobot's CLIs too; ``ARIEL_TRACEBACK=1`` keeps the traceback.
 """
 
 __version__ = "0.1.0"
+
+from lerobot_ariel.errors import ArielError, install_excepthook  # noqa: E402,F401
+
+install_excepthook()
 
 from lerobot_ariel import envs  # noqa: E402,F401  (registers the env)
 from lerobot_ariel.policies import ariel  # noqa: E402,F401  (registers the policy)

@@ -14,12 +14,14 @@ from typing import Literal
 
 import yaml
 
+from .errors import ArielError
+
 Direction = Literal["forward", "backward"]
 SPLITS = ("train", "test")
 NUM_DISTRACTORS = 2
 
 
-class TaskError(ValueError):
+class TaskError(ArielError):
     """A task name or registry entry that cannot be used."""
 
 

@@ -313,3 +313,32 @@ def test_actions_outside_the_unit_box_are_refused():
     meta.stats = {"action": {"min": [-1.0] * 6 + [0.0], "max": [1.0] * 6 + [255.0]}}
     with pytest.raises(ARIELConfigError, match="actions in \\[-1, 255\\].*rescale"):
         adopt_dataset(ARIELConfig(device="cpu"), meta)
+
+
+@pytest.mark.parametrize(
+    "key, bad",
+    [("action", math.nan), ("next.reward", math.inf), (STATE, math.nan), (ENV, -math.inf)],
+)
+def test_a_non_finite_batch_is_refused_naming_the_feature(key, bad):
+    policy = ARIELPolicy(_config("mlp"))
+    batch = _batch()
+    batch[key] = batch[key].clone()
+    batch[key].view(-1)[3] = bad
+    with pytest.raises(ARIELConfigError, match=f"training batch's '{key}' holds NaN or inf.*ariel-dataset validate"):
+        policy.forward(batch)
+
+
+def test_non_finite_dataset_statistics_are_refused_naming_the_feature():
+    from lerobot_ariel.policies.ariel import make_ariel_pre_post_processors
+
+    meta = _meta({"next.reward": {}, "next.done": {}, STATE: {}}, TASKS, root="/data/prior")
+    meta.stats = {"action": {"min": [-1.0] * 7, "max": [1.0] * 7, "mean": [0.0] * 6 + [math.nan]}}
+    with pytest.raises(ARIELConfigError, match=r"action holds NaN or inf \(its 'mean'.*validate --root /data/prior`"):
+        adopt_dataset(ARIELConfig(device="cpu"), meta)
+    # a feature the policy does not use (the CNN's robot state, when use_robot_state=False) does not matter
+    meta.stats = {STATE: {"mean": torch.full((16,), math.nan)}}
+    adopt_dataset(ARIELConfig(device="cpu", use_robot_state=False, input_features=_features()), meta)
+    # the processor factory, given statistics without the dataset, checks them too
+    stats = {STATE: {"mean": torch.zeros(16), "std": torch.full((16,), math.inf)}}
+    with pytest.raises(ARIELConfigError, match=r"observation.state holds NaN or inf \(its 'std'"):
+        make_ariel_pre_post_processors(_config("mlp"), dataset_stats=stats)

@@ -1,13 +1,15 @@
 """The `ariel` policy through LeRobot's own CLIs, for real on tiny data, offline: lerobot-train trains,
 checkpoints and resumes; lerobot-eval loads the checkpoint, reports pc_success and writes videos; bad
-datasets and configs stop lerobot-train with one clear error before training starts."""
+datasets and configs stop lerobot-train with one clear error (no traceback) before training starts, and
+change nothing on disk."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny, run_cli
+from _cli import assert_one_line_error, collect_tiny, run_cli, tree_state, without_torchcodec_noise
 
 TASK = "put the duck in the bowl"
 TRAIN_FLAGS = [
@@ -41,10 +43,10 @@ def image_data(tmp_path_factory) -> Path:
     return root
 
 
-def _train(data: Path, out: Path, *flags):
+def _train(data: Path, out: Path, *flags, env: dict | None = None):
     return run_cli(
         "lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
-        f"--output_dir={out}", *flags,
+        f"--output_dir={out}", *flags, env=env,
     )  # fmt: skip
 
 
@@ -92,8 +94,8 @@ def test_train_checkpoint_resume_and_eval_state_policy(state_data, tmp_path):
 
     # a state policy on image observations: one clear line
     res = _eval(model, tmp_path / "eval_bad", f"--env.task={TASK}", "--env.obs_type=pixels_agent_pos")
-    assert res.returncode != 0
-    assert "needs observation.environment_state" in res.stderr and "--env.obs_type=state" in res.stderr
+    line = assert_one_line_error(res, "lerobot-eval", "needs observation.environment_state")
+    assert "--env.obs_type=state" in line
 
 
 def test_next_observation_columns_train_and_eval(state_next_data, state_data, tmp_path):
@@ -119,9 +121,8 @@ def test_next_observation_columns_train_and_eval(state_next_data, state_data, tm
     # columns asked for on data without them: one line, before training
     res = _train(state_data, tmp_path / "bad", "--policy.encoder=mlp", "--policy.next_observations=columns",
                  "--batch_size=4", "--steps=2")  # fmt: skip
-    assert res.returncode != 0
-    last = [ln for ln in res.stderr.strip().splitlines() if ln.strip()][-1]
-    assert "ariel-collect --next-observations" in last and not (tmp_path / "bad" / "checkpoints").exists()
+    assert_one_line_error(res, "lerobot-train", "ariel-collect --next-observations")
+    assert not (tmp_path / "bad" / "checkpoints").exists()
 
 
 def test_train_and_eval_image_policy(image_data, tmp_path):
@@ -137,7 +138,7 @@ def test_train_and_eval_image_policy(image_data, tmp_path):
     assert json.loads((ev / "eval_info.json").read_text())["overall"]["n_episodes"] == 2
     # the CNN was built for 48x48: a 64x64 env is refused with what to do
     res = _eval(model, tmp_path / "eval64", f"--env.task={TASK}", "--env.image_size=64")
-    assert res.returncode != 0 and "--env.image_size=48" in res.stderr
+    assert_one_line_error(res, "lerobot-eval", "--env.image_size=48")
 
 
 def _no_reward_dataset(root: Path) -> None:
@@ -167,23 +168,89 @@ def _no_reward_dataset(root: Path) -> None:
     ds.finalize()
 
 
+def _nan_action_dataset(root: Path, finite_stats: bool = False) -> None:
+    """Two episodes of four frames, one action NaN. ``finite_stats``: meta/stats.json then claims finite
+    action statistics (as statistics from elsewhere might), so only the batches show the NaN."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset.create(
+        repo_id=f"local/{root.name}",
+        fps=24,
+        root=root,
+        use_videos=False,
+        features={
+            "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
+            "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
+            "action": {"dtype": "float32", "shape": (7,), "names": None},
+            "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+            "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        },
+    )
+    rng = np.random.default_rng(0)
+    for episode in range(2):
+        for t in range(4):
+            action = rng.uniform(-1, 1, 7).astype(np.float32)
+            if episode == 0 and t == 2:
+                action[3] = np.nan
+            ds.add_frame(
+                {
+                    "observation.state": rng.normal(size=16).astype(np.float32),
+                    "observation.environment_state": rng.normal(size=28).astype(np.float32),
+                    "action": action,
+                    "next.reward": np.array([float(t == 3)], np.float32),
+                    "next.done": np.array([t == 3]),
+                    "task": TASK,
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    if finite_stats:
+        path = root / "meta" / "stats.json"
+        stats = json.loads(path.read_text())
+        for name, value in stats["action"].items():
+            stats["action"][name] = np.nan_to_num(np.asarray(value, dtype=float)).tolist()
+        path.write_text(json.dumps(stats))
+
+
 def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
     cases = []
     no_reward = tmp_path / "no_reward"
     _no_reward_dataset(no_reward)
     cases.append((no_reward, ["--policy.encoder=mlp"], "has no next.reward or next.done"))
+    nan_action = tmp_path / "nan_action"
+    _nan_action_dataset(nan_action)
+    cases.append((nan_action, ["--policy.encoder=mlp"],
+                  ("action holds NaN or inf", f"run `ariel-dataset validate --root {nan_action}`")))  # fmt: skip
     cases.append((image_data, ["--policy.image_size=64"], "built for 64x64 images but observation.images.top is 48x48"))
     cases.append((state_data, ['--policy.tasks=["put the duck in the bowl"]', "--policy.encoder=mlp"],
                   "tasks the policy does not know: take the duck out of the bowl"))  # fmt: skip
     cases.append((state_data, [], "needs a camera image"))
     for i, (data, flags, message) in enumerate(cases):
         out = tmp_path / f"out{i}"
+        before = tree_state(data)
         res = _train(data, out, "--batch_size=4", "--steps=2", *flags)
-        assert res.returncode != 0, flags
-        last = [ln for ln in res.stderr.strip().splitlines() if ln.strip()][-1]
-        assert message in last, (flags, last)
+        parts = (message,) if isinstance(message, str) else message
+        line = assert_one_line_error(res, "lerobot-train", parts[0])
+        assert all(part in line for part in parts), (parts, line)
         assert "Start offline training" not in res.stderr + res.stdout
-        assert not (out / "checkpoints").exists()
+        assert not (out / "checkpoints").exists() and tree_state(data) == before
+
+
+def test_a_non_finite_batch_stops_training_before_any_update(tmp_path):
+    data = tmp_path / "nan_batch"
+    _nan_action_dataset(data, finite_stats=True)
+    before = tree_state(data)
+    out = tmp_path / "out"
+    # one batch holds all 8 frames, the NaN one included
+    res = _train(data, out, "--policy.encoder=mlp", "--batch_size=8", "--steps=2", "--save_freq=1")
+    assert_one_line_error(res, "lerobot-train", "the training batch's 'action' holds NaN or inf")
+    assert not (out / "checkpoints").exists() and tree_state(data) == before
+    # ARIEL_TRACEBACK=1: the full traceback, for a bug report
+    res = _train(data, tmp_path / "out_tb", "--policy.encoder=mlp", "--batch_size=8", "--steps=2",
+                 env={**os.environ, "ARIEL_TRACEBACK": "1"})  # fmt: skip
+    err = without_torchcodec_noise(res.stderr)
+    assert res.returncode != 0 and "Traceback (most recent call last)" in err
+    assert "ARIELConfigError: the training batch's 'action' holds NaN or inf" in err
 
 
 @pytest.mark.parametrize("recipe, data", [("offline_state_cpu.json", "state"), ("offline_image_gpu.json", "images")])

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny
+from _cli import collect_tiny, tree_state
 
 from lerobot_ariel.dataset_schema import TASK_TABLE_FILE
 
@@ -74,8 +74,17 @@ def test_validate_errors_are_one_clear_line(collected, tmp_path):
     # validation reads only: the files it was given are as they were
     assert json.loads((partial / TASK_TABLE_FILE).read_text()) == table
 
+    # a dataset copied without its frames: the missing folder is named (LeRobot would ask the Hub for it)
+    no_data = _copy(collected, tmp_path / "no_data")
+    shutil.rmtree(no_data / "data")
+    before = tree_state(no_data)
+    res = _tool("validate", "--root", str(no_data))
+    assert res.returncode == 2 and "has no data/ folder (its frames)" in _last_line(res)
+    assert "Cannot reach" not in res.stderr and "huggingface.co" not in res.stderr
+    assert tree_state(no_data) == before
 
-def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0):
+
+def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0, action_value: float = 0.0):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     feats = {
@@ -89,7 +98,7 @@ def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0):
     for t in range(3):
         frame = {
             "observation.environment_state": np.zeros(4, np.float32),
-            "action": np.zeros(7, np.float32),
+            "action": np.full(7, action_value if t == 1 else 0.0, np.float32),
             "task": "put the duck in the bowl",
         }
         if with_reward:
@@ -120,3 +129,10 @@ def test_dense_rewards_are_refused(tmp_path):
     good = tmp_path / "good"
     _write_dataset(good, with_reward=True)
     assert _tool("validate", "--root", str(good)).returncode == 0
+
+
+def test_nan_actions_are_refused(tmp_path):
+    root = tmp_path / "nan"
+    _write_dataset(root, with_reward=True, action_value=np.nan)
+    res = _tool("validate", "--root", str(root))
+    assert res.returncode == 2 and "'action' contains NaN or inf" in _last_line(res)

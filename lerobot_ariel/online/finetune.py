@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from ..dataset_schema import DONE, REWARD
+from ..errors import ArielError
 from ..policies.ariel.configuration_ariel import MC_RETURN, TASK_EMBEDDING
 from .buffer import OnlineBuffer, mc_returns, prior_sample, to_policy_batch
 from .cem import TaskEmbeddingCEM
@@ -42,7 +43,7 @@ CHECKPOINTS = "checkpoints"
 ONLINE_DATA = "online_data"
 
 
-class FinetuneError(ValueError):
+class FinetuneError(ArielError):
     """A configuration or input that fine-tuning cannot use; the message says what to change."""
 
 

@@ -4,7 +4,8 @@
         --env.type=ariel_widowx --env.task=mug_in_pot --prior.root=data/prior \\
         --output_dir=outputs/finetune/mug_in_pot
 
-Kill it at any time; the same command with ``--resume=true`` goes on where it stopped.
+Kill it at any time; the same command with ``--resume=true`` goes on where it stopped (given from the
+start, a supervisor can rerun one command whatever happened).
 """
 
 import logging
@@ -17,13 +18,13 @@ from ..online.config import FinetuneConfig
 
 @parser.wrap()
 def finetune(cfg: FinetuneConfig):
-    from ..online.finetune import FinetuneError, Finetuner
+    from ..errors import ArielError
+    from ..online.finetune import Finetuner
     from ..online.trial_env import TrialEnvError
-    from ..tasks import TaskError
 
     try:
         runner = Finetuner(cfg)
-    except (FinetuneError, TaskError, TrialEnvError, FileExistsError) as e:
+    except (ArielError, TrialEnvError, FileExistsError) as e:
         sys.exit(f"ariel-finetune: {e}")
     runner.run()
     s = runner.summary()

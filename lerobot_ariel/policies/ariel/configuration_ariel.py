@@ -18,6 +18,8 @@ from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
+from ...errors import ArielError
+
 TASK_EMBEDDING = "observation.task_embedding"
 MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_* options)
 NEXT_OBSERVATIONS = ("delta", "columns")
@@ -25,7 +27,7 @@ ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
 
 
-class ARIELConfigError(ValueError):
+class ARIELConfigError(ArielError):
     """A configuration or a dataset the policy cannot be built for."""
 
 

@@ -9,6 +9,9 @@ target critics by Polyak averaging.
 Batches come from lerobot-train with ``observation_delta_indices = [0, 1]``: every observation key holds
 (s, s'). Transitions whose s' is padding (the last frame of an episode: the next frame belongs to another
 trajectory) are left out of the critic loss; the policy loss uses every frame.
+
+Data with NaN or inf is refused, not trained on: the dataset's statistics when the policy is made for it,
+and every batch in ``forward`` (one non-finite value would make every weight NaN within a step).
 """
 
 from __future__ import annotations
@@ -16,18 +19,20 @@ from __future__ import annotations
 import copy
 import math
 
+import numpy as np
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor, nn
 
 from ...dataset_schema import next_key, read_task_table
+from ...errors import ArielError
 from . import awac_losses as L
 from .configuration_ariel import MC_RETURN, TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
 
 
-class UnknownTaskError(ValueError):
+class UnknownTaskError(ArielError):
     """A task string that is not in the policy's task list."""
 
 
@@ -178,6 +183,7 @@ class ARIELPolicy(PreTrainedPolicy):
             policy_loss = policy_loss - anchor_weight * L.gaussian_log_prob(anchor_mean, mean, log_std).mean()
 
         n = weights.numel()
+        finite_keys, finite = self._finite_inputs(batch)
         names = ["critic_loss", "policy_loss", "q1", "q2", "q_target", "advantage", "advantage_std", "weight_max",
                  "weight_ess", "log_prob", "action_std", "reward", "valid_next"]  # fmt: skip
         values = torch.stack(
@@ -197,8 +203,24 @@ class ARIELPolicy(PreTrainedPolicy):
                 valid.float().mean(),
             ]
         )
-        info = dict(zip(names, values.tolist(), strict=True))  # one device sync per step
+        values = values.tolist() + finite.tolist()  # one device sync per step, the input check included
+        for key, ok in zip(finite_keys, values[len(names) :], strict=True):
+            if not ok:  # before the caller's backward pass and optimizer step: no update from it
+                raise ARIELConfigError(
+                    f"the training batch's {key!r} holds NaN or inf; fix the data it came from "
+                    "(a dataset: `ariel-dataset validate --root DATASET` finds it)"
+                )
+        info = dict(zip(names, values[: len(names)], strict=True))
         return critic_loss + policy_loss, info
+
+    def _finite_inputs(self, batch: dict) -> tuple[list[str], Tensor]:
+        """The batch's numeric inputs and, as one tensor (no device sync), whether each is finite (1.0).
+
+        Images are left out: they come from uint8 frames and are the largest tensors by far."""
+        keys = [k for k in trained_features(self.config) if isinstance(batch.get(k), Tensor)]
+        keys += [k for k in (MC_RETURN, TASK_EMBEDDING) if isinstance(batch.get(k), Tensor)]
+        flags = [torch.isfinite(batch[k]).all() for k in keys]
+        return keys, torch.stack(flags).float() if flags else torch.ones(0)
 
     def update(self) -> None:
         """Polyak averaging of the target critics, after every optimizer step."""
@@ -314,6 +336,27 @@ class ARIELPolicy(PreTrainedPolicy):
         return f"this ariel policy needs {key} in its input{hint}"
 
 
+def trained_features(config: ARIELConfig) -> list[str]:
+    """The dataset's non-image features the policy learns from."""
+    keys = [ACTION, REWARD, DONE, *config.state_keys()]
+    if config.next_observations == "columns":
+        keys += [next_key(k) for k in config.state_keys()]
+    return keys
+
+
+def check_finite_stats(stats: dict | None, keys: list[str], where: str, root=None) -> None:
+    """Refuse statistics with NaN or inf for any of ``keys``: the data under them is not finite, and
+    training on it (or normalising with them) would turn every weight into NaN."""
+    for key in keys:
+        for name, value in ((stats or {}).get(key) or {}).items():
+            arr = np.asarray(value.detach().float().cpu() if isinstance(value, Tensor) else value)
+            if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+                raise ARIELConfigError(
+                    f"{where}: {key} holds NaN or inf (its {name!r} statistic is not finite); run "
+                    f"`ariel-dataset validate --root {root or 'DATASET'}` and fix the data before training"
+                )
+
+
 def adopt_dataset(config: ARIELConfig, meta) -> None:
     """Check a training dataset against the config and take its task list when the config has none."""
     missing = [k for k in (REWARD, DONE) if k not in meta.features]
@@ -322,6 +365,8 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
             f"dataset {meta.repo_id} has no {' or '.join(missing)}: ARIEL learns from rewards "
             "(label them with `ariel-dataset label-rewards`)"
         )
+    check_finite_stats(getattr(meta, "stats", None), trained_features(config), f"dataset {meta.repo_id}",
+                       getattr(meta, "root", None))  # fmt: skip
     stats = (getattr(meta, "stats", None) or {}).get(ACTION)
     if stats is not None and "min" in stats and "max" in stats:
         lo, hi = float(min(stats["min"])), float(max(stats["max"]))

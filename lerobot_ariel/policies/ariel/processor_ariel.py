@@ -16,6 +16,7 @@ from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_defaul
 
 from ...dataset_schema import next_key
 from .configuration_ariel import ARIELConfig
+from .modeling_ariel import check_finite_stats, trained_features
 
 
 def make_ariel_pre_post_processors(
@@ -26,6 +27,8 @@ def make_ariel_pre_post_processors(
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
     if dataset_stats is not None:
+        # NaN statistics would normalise every input to NaN: refused here too, for callers without the dataset
+        check_finite_stats(dataset_stats, trained_features(config), "the dataset statistics")
         # s' columns (observation.next_*) are normalised exactly like s, not with their own (shifted) stats
         dataset_stats = dict(dataset_stats)
         for key in config.state_keys():
