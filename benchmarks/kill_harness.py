@@ -70,17 +70,18 @@ class Attempt:
         self.log.close()
         return ended
 
-    def survivors(self, grace_s: float = 3.0) -> bool:
-        """True if a process the run started outlives it by ``grace_s`` (it is then killed)."""
-        deadline = time.monotonic() + grace_s
-        while time.monotonic() < deadline:
+    def survivors(self, cap_s: float = 30.0) -> float:
+        """Seconds a process the run started outlives its main one (a spawned worker still importing only
+        sees its parent gone once it runs); killed at ``cap_s``."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < cap_s:
             try:
                 os.killpg(self.proc.pid, 0)
             except ProcessLookupError:
-                return False
-            time.sleep(0.1)
+                return time.monotonic() - t0
+            time.sleep(0.05)
         os.killpg(self.proc.pid, signal.SIGKILL)
-        return True
+        return cap_s
 
     def first(self, text: str) -> float | None:
         return next((t for t, line in self.lines if text in line), None)
@@ -148,7 +149,7 @@ def run_finetune(args, work: Path, rng: random.Random) -> dict:
         raise SystemExit(f"kill_harness: the reference run failed; see {work / 'reference.log'}")
     total = time.monotonic() - ref.start
 
-    def one_run(i: int, kills_left: int) -> dict:
+    def one_run(i: int, kills_left: int, total: float) -> dict:
         out = work / f"killed{i}"
         return _kill_loop(
             kills_left, rng, lambda: Attempt(cmd(out), work / f"killed{i}.log"), total, startup,
@@ -224,7 +225,7 @@ def run_collect(args, work: Path, rng: random.Random) -> dict:
     total = time.monotonic() - ref.start
     n_total = 2 * args.trajectories * len(args.tasks.split(","))
 
-    def one_run(i: int, kills_left: int) -> dict:
+    def one_run(i: int, kills_left: int, total: float) -> dict:
         root = work / f"killed{i}"
         partial = work / f".killed{i}.partial"
 
@@ -254,25 +255,28 @@ def _runs(kills: int, one_run, total: float, startup: float) -> dict:
 
     bar = tqdm(total=kills, desc="kills", unit="kill")
     out = {"kills": 0, "runs": 0, "attempts": 0, "resumes_ok": 0, "lost_events": 0, "problems": [],
-           "kill_delays_s": [], "resume_to_first_trial_s": []}  # fmt: skip
+           "kill_delays_s": [], "resume_to_first_trial_s": [], "outlived_s": []}  # fmt: skip
     while out["kills"] < kills or out["runs"] == 0:
-        r = one_run(out["runs"], kills - out["kills"])
+        r = one_run(out["runs"], kills - out["kills"], total)
         out["runs"] += 1
+        if r["attempts"] == 1:  # ran through without a kill: the run's length as it is now (load changes)
+            total = min(total, r["last_attempt_s"])
         bar.update(r["kills"])
         for k in ("kills", "attempts", "resumes_ok", "lost_events", "problems", "kill_delays_s",
-                  "resume_to_first_trial_s"):  # fmt: skip
+                  "resume_to_first_trial_s", "outlived_s"):  # fmt: skip
             out[k] += r[k]
         if r.get("error"):
             out["error"] = r["error"]
             break
     bar.close()
-    out["reference_s"], out["startup_s"] = round(total, 1), round(startup, 1)
+    out["run_s"], out["startup_s"] = round(total, 1), round(startup, 1)
+    out["max_outlived_s"] = max(out["outlived_s"], default=0.0)
     return out
 
 
 def _kill_loop(kills_wanted, rng, start, total, startup, done_fraction, snapshot, extends, check, resume_marker):
     """One run: started again and again with the same command, killed ``kills_wanted`` times, then to its end."""
-    kills, lost, resumes_ok, resume_s, delays, orphans = 0, 0, 0, [], [], 0
+    kills, lost, resumes_ok, resume_s, delays, outlived = 0, 0, 0, [], [], []
     snap = snapshot()
     attempts = 0
     while True:
@@ -289,22 +293,22 @@ def _kill_loop(kills_wanted, rng, start, total, startup, done_fraction, snapshot
             if attempt.proc.returncode != 0:
                 return {"error": f"attempt {attempts} exited with {attempt.proc.returncode}", "kills": kills,
                         "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost, "problems": [],
-                        "kill_delays_s": delays, "resume_to_first_trial_s": resume_s}  # fmt: skip
+                        "kill_delays_s": delays, "resume_to_first_trial_s": resume_s, "outlived_s": outlived}  # fmt: skip
             break
         kills += 1
         delays.append(round(delay, 2))
-        if attempt.survivors():
-            orphans += 1
+        outlived.append(attempt.survivors())
         new = snapshot()
         if not extends(snap, new):
             lost += 1
         snap = new
         resumes_ok += 1
     problems = check(snap)
-    if orphans:
-        problems.append(f"after {orphans} kills a process of the killed run lived on")
+    if outlived and max(outlived) >= 30.0:
+        problems.append("a process of a killed run lived on for 30 s")
     return {"kills": kills, "attempts": attempts, "resumes_ok": resumes_ok, "lost_events": lost, "problems": problems,
-            "kill_delays_s": delays, "resume_to_first_trial_s": [round(t, 2) for t in resume_s]}  # fmt: skip
+            "kill_delays_s": delays, "resume_to_first_trial_s": [round(t, 2) for t in resume_s],
+            "last_attempt_s": time.monotonic() - attempt.start, "outlived_s": [round(t, 2) for t in outlived]}  # fmt: skip
 
 
 def main(argv=None) -> int:
@@ -332,6 +336,8 @@ def main(argv=None) -> int:
         ap.error("finetune needs --policy and --prior")
     work = args.work or Path(tempfile.mkdtemp(prefix="ariel-kill-"))
     work.mkdir(parents=True, exist_ok=True)
+    if any(work.iterdir()):
+        ap.error(f"--work {work} is not empty: give a new folder (runs there are compared with what they find)")
     rng = random.Random(args.seed)
     t0 = time.monotonic()
     result = run_finetune(args, work, rng) if args.what == "finetune" else run_collect(args, work, rng)
@@ -339,13 +345,13 @@ def main(argv=None) -> int:
     failed = bool(result.get("error") or result.get("problems") or result.get("lost_events"))
     print(json.dumps(result, indent=2))
     rs = result.get("resume_to_first_trial_s") or []
-    print("\n| command | kills | runs | resumes ok | lost | problems | reference run | resume -> first new trial |")
+    print("\n| command | kills | runs | resumes ok | lost | problems | uninterrupted run | resume -> first new trial |")
     print("|---|---:|---:|---:|---:|---|---:|---|")
     timing = f"median {statistics.median(rs):.1f} s, max {max(rs):.1f} s ({len(rs)})" if rs else "-"
     print(f"| ariel-{args.what} | {result.get('kills')} | {result.get('runs')} | {result.get('resumes_ok')} | "
           f"{result.get('lost_events')} | "
           f"{'; '.join(result.get('problems') or []) or result.get('error') or 'none'} | "
-          f"{result.get('reference_s', 0):.0f} s | {timing} |")  # fmt: skip
+          f"{result.get('run_s', 0):.0f} s | {timing} |")  # fmt: skip
     if not args.keep and not failed and args.work is None:
         shutil.rmtree(work, ignore_errors=True)
     elif failed:

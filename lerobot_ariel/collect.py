@@ -319,11 +319,12 @@ def _collect_pairs(cfg: CollectionConfig, work: Path, pairs: list[str], progress
 
 
 _progress_queue = None  # a worker's channel to the parent's progress bar (given at the worker's creation)
+_parent = None
 
 
 def _init_worker(queue, parent: int) -> None:
-    global _progress_queue
-    _progress_queue = queue
+    global _progress_queue, _parent
+    _progress_queue, _parent = queue, parent
     _die_with_parent(parent)
 
 
@@ -332,6 +333,8 @@ def _worker(args) -> CollectionReport:
     import datasets
 
     lock = _lock(work, exclusive=False)  # a resumed run waits until this worker is gone
+    if os.getppid() != _parent:  # the parent died while this worker was starting: write nothing
+        os._exit(1)
     datasets.disable_progress_bars()  # one progress bar, the parent's
     try:
         return _collect_pairs(cfg, work, pairs, _progress_queue.put)
@@ -511,7 +514,8 @@ def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport, start
         shutil.copytree(roots[0], out)
     else:
         parts = [LeRobotDataset(f"{cfg.repo_id}-{f}", root=r) for f, r in zip(cfg.tasks, roots, strict=True)]
-        merge_datasets(parts, output_repo_id=cfg.repo_id, output_dir=out)
+        # one data file per pair: packing them into shared files rewrites the growing file once per pair
+        merge_datasets(parts, output_repo_id=cfg.repo_id, output_dir=out, concatenate_data=False)
     write_task_table(out, default_registry(), cfg.tasks)
     report.seconds = time.perf_counter() - start  # this run's: collection, writing and merging
     (out / "meta" / COLLECTION_FILE).write_text(

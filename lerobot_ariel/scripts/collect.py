@@ -6,6 +6,9 @@ trajectories; failed trajectories are kept. Tasks are split over ``--workers`` p
 shards are merged into one dataset. Per-task success rates are printed at the end and stored in
 ``meta/ariel_collection.json``; the task table (direction, object, container, reverse task of each
 task string) in ``meta/ariel_tasks.json``.
+
+Killed or interrupted, the same command resumes: every finished trajectory is kept (in
+``.<root>.partial/`` beside ``--root``) and the final dataset is the uninterrupted run's, frame for frame.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ from ..tasks import TaskError, default_registry
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ariel-collect", description=__doc__.splitlines()[0])
     ap.add_argument("--repo-id", default="local/ariel_widowx_prior", help="dataset repo id (for the Hub later)")
-    ap.add_argument("--root", type=Path, required=True, help="where to write the dataset (must not exist)")
+    ap.add_argument("--root", type=Path, required=True, help="where to write the dataset (must not exist; "
+                    "an interrupted run of the same command resumes)")
     ap.add_argument("--tasks", default="train", help="'train' or comma-separated forward task names/descriptions")
     ap.add_argument("--trajectories-per-task", type=int, default=512, help="per forward and per backward task")
     ap.add_argument("--steps", type=int, default=30, help="steps per trajectory (paper: 30)")
