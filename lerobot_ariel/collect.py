@@ -9,6 +9,7 @@ trajectories or when it needs one. Failed trajectories are kept, as in the paper
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing as mp
 import os
 import shutil
@@ -226,7 +227,12 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
             frames, obs, success = _trajectory(env, policy, obs, cfg)
             if index < len(log):  # re-simulated to bring the scene back
                 if not np.array_equal(frames["action"], log.records[index]["action"]):
-                    log.truncate(index)  # the simulation did not repeat itself: keep what matches, go on from here
+                    # the simulation did not repeat itself: keep what matches, go on from here
+                    logging.getLogger(__name__).warning(
+                        "%s: trajectory %d replayed differently; it and the %d stored after it are collected again",
+                        forward, index, len(log) - index - 1,
+                    )
+                    log.truncate(index)
             if index >= len(log):
                 log.write(frames, task, env.task_description, segment, success)
                 if progress is not None:

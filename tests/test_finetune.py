@@ -541,3 +541,25 @@ def test_evaluate_runs_only_the_directions_asked_and_leaves_the_others_results_u
     forward_only = ft.evaluate(("forward",))
     assert forward_only["forward_success"] == 0.75 and "backward_success" not in forward_only
     assert ft.eval_env.steps == 3 * 4 * ft.cfg.trajectory_length  # 4 episodes per direction run, no more
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_in_one_line(offline, tmp_path):
+    from lerobot_ariel.online.finetune import FinetuneError, Finetuner
+
+    _, policy_dir = offline
+    kw = dict(total_trials=2, trajectory_length=3, warmup_trajectories=5, batch_size=8, eval_episodes=0,
+              eval_every=1, dataset_flush_every=1)  # fmt: skip
+    Finetuner(_config(policy_dir, tmp_path / "run", **kw), env=ScheduledEnv(lambda t, d: False)).run(progress=False)
+    marker = tmp_path / "ran"
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    ckpt = tmp_path / "run" / "checkpoints" / (tmp_path / "run" / "checkpoints" / "last.txt").read_text().strip()
+    torch.save({"optimizer": Payload()}, ckpt / "training_state.pt")
+    with pytest.raises(FinetuneError, match="not a checkpoint this can load") as err:
+        Finetuner(_config(policy_dir, tmp_path / "run", resume=True, **kw), env=ScheduledEnv(lambda t, d: False))
+    assert "\n" not in str(err.value) and not marker.exists()
+    torch.load(ckpt / "training_state.pt", weights_only=False)  # the payload is live: a full unpickle runs it
+    assert marker.exists()

@@ -536,7 +536,13 @@ class Finetuner:
     def _resume(self, ckpt: Path | None, saved: dict) -> None:
         st = LoopState(**saved)
         if ckpt is not None:
-            blob = torch.load(ckpt / "training_state.pt", weights_only=True)  # tensors and plain containers only
+            try:  # tensors and plain containers only: a checkpoint from elsewhere cannot run code here
+                blob = torch.load(ckpt / "training_state.pt", weights_only=True)
+            except Exception as e:  # noqa: BLE001 - torn, foreign or hostile: all one answer
+                raise FinetuneError(
+                    f"{ckpt / 'training_state.pt'} is not a checkpoint this can load ({type(e).__name__}): remove "
+                    f"{ckpt} and write an earlier checkpoint's name into {self.out / CHECKPOINTS / 'last.txt'}"
+                ) from None
             self.optimizer.load_state_dict(blob["optimizer"])
             torch.set_rng_state(blob["torch_rng"])
             if self.ema_actor is not None:  # the networks just loaded hold the averaged actor
