@@ -97,14 +97,20 @@ def _wait_for(path: Path, proc: subprocess.Popen, start: float, timeout: float =
 
 # ---- fine-tuning ---------------------------------------------------------------------------------
 def finetune_snapshot(out: Path) -> list[tuple]:
-    """What a resumed run will find: (direction, task-vector argmax, external, first action) per trajectory."""
+    """What a resumed run will find: (direction, task-vector argmax, external, first action) per trajectory.
+
+    Read from a copy, recovered as a resume would: the run itself must find what the kill left."""
     from lerobot_ariel.online.recorder import TrajectoryRecorder
 
-    rec = TrajectoryRecorder(out / "online_data", "local/x", {}, {}, flush_every=10**9)  # recovers, as a resume does
-    return [
-        (bool(backward), int(np.argmax(z)), bool(external), tuple(np.round(frames["action"][0], 5)))
-        for frames, z, backward, external, _ in rec.trajectories(STATE_KEYS)
-    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        for p in out.iterdir():
+            if p.name.startswith("online_data"):
+                (shutil.copytree if p.is_dir() else shutil.copy2)(p, Path(tmp) / p.name)
+        rec = TrajectoryRecorder(Path(tmp) / "online_data", "local/x", {}, {}, flush_every=10**9)
+        return [
+            (bool(backward), int(np.argmax(z)), bool(external), tuple(np.round(frames["action"][0], 5)))
+            for frames, z, backward, external, _ in rec.trajectories(STATE_KEYS)
+        ]
 
 
 def check_finetune(out: Path, trials: int, snapshot: list[tuple]) -> list[str]:
@@ -189,7 +195,7 @@ def _frames(root: Path):
     from lerobot_ariel.replay import read_local_dataset
 
     table, _, tasks = read_local_dataset(root)
-    return table.drop_columns([c for c in table.column_names if c == "timestamp"]), tasks
+    return table, tasks
 
 
 def check_collect(root: Path, reference: Path) -> list[str]:

@@ -8,6 +8,7 @@ trajectories or when it needs one. Failed trajectories are kept, as in the paper
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import multiprocessing as mp
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset_txn import atomic_write_text
+from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
 from .dataset_schema import DONE, REWARD, features, image_key, next_key, write_task_table
 from .envs.widowx_env import CAMERA, WidowXPickPlaceEnv
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
@@ -71,6 +72,10 @@ class CollectionReport:
     external_resets: int = 0
     seconds: float = 0.0
 
+    @property
+    def trajectories(self) -> int:
+        return sum(s.trajectories for s in self.per_task.values())
+
     def merge(self, other: CollectionReport) -> None:
         for name, stats in other.per_task.items():
             mine = self.per_task.setdefault(name, TaskStats())
@@ -113,8 +118,9 @@ class PairLog:
                 if int(path.stem) != i:
                     raise ValueError("out of sequence")
                 with np.load(path) as f:
+                    frames = {k[2:]: f[k] for k in f.files if k.startswith("f:")}
                     self.records.append({"task": str(f["task"]), "segment": int(f["segment"]),
-                                         "success": bool(f["success"]), "action": f["f:action"]})  # fmt: skip
+                                         "success": bool(f["success"]), "digest": _digest(frames)})  # fmt: skip
             except Exception:  # noqa: BLE001 - torn or stray: drop it and what follows, collect them again
                 for later in sorted(self.dir.glob("*.npz"))[i:]:
                     later.unlink()
@@ -129,8 +135,10 @@ class PairLog:
         with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
             np.savez(fh, task=np.asarray(task), description=np.asarray(description), segment=np.asarray(segment),
                      success=np.asarray(success), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
+            fh.flush()
+            os.fsync(fh.fileno())  # on disk before done.json can vouch for it, power cut or not
         os.replace(tmp, path)
-        self.records.append({"task": task, "segment": segment, "success": success, "action": frames["action"]})
+        self.records.append({"task": task, "segment": segment, "success": success, "digest": _digest(frames)})
 
     def truncate(self, n: int) -> None:
         for path in sorted(self.dir.glob("*.npz"))[n:]:
@@ -145,7 +153,14 @@ class PairLog:
 
     @property
     def complete(self) -> bool:
-        return (self.dir / "done.json").exists()
+        """done.json is there, and either the pair's dataset or every trajectory it counts."""
+        done = self.dir / "done.json"
+        if not done.exists():
+            return False
+        if (self.dir / "dataset" / "meta" / "info.json").exists() or len(self.records) == self.report().trajectories:
+            return True
+        done.unlink()  # it outlived the files it counts (a power cut): collect them again
+        return False
 
     def mark_complete(self, steps: int) -> None:
         """Write the pair's report: once its dataset is built, its trajectory files go."""
@@ -166,6 +181,15 @@ class PairLog:
     def drop_trajectory_files(self) -> None:
         for path in self.dir.glob("*.npz"):
             path.unlink()
+
+
+def _digest(frames: dict[str, np.ndarray]) -> str:
+    """Every stored array of a trajectory, in one hash: a replay must repeat all of it, distractors included."""
+    h = hashlib.sha1()
+    for k in sorted(frames):
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(frames[k]).tobytes())
+    return h.hexdigest()
 
 
 def _segment_seeds(pair_seed: int, segment: int) -> tuple[int, int]:
@@ -226,7 +250,7 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
             task = env.task
             frames, obs, success = _trajectory(env, policy, obs, cfg)
             if index < len(log):  # re-simulated to bring the scene back
-                if not np.array_equal(frames["action"], log.records[index]["action"]):
+                if _digest(frames) != log.records[index]["digest"]:
                     # the simulation did not repeat itself: keep what matches, go on from here
                     logging.getLogger(__name__).warning(
                         "%s: trajectory %d replayed differently; it and the %d stored after it are collected again",
@@ -305,7 +329,9 @@ def _build_pair_dataset(log: PairLog, cfg: CollectionConfig, repo_id: str) -> Pa
             ds.save_episode()
     finally:
         ds.finalize()  # without it the parquet footers are missing and nothing written is readable
+    fsync_tree(tmp)  # on disk before its trajectory files are deleted
     os.replace(tmp, root)
+    fsync_dir(log.dir)
     return root
 
 
@@ -536,7 +562,9 @@ def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport, start
             indent=2,
         )
     )
+    fsync_tree(out)
     os.replace(out, cfg.root)  # the dataset appears whole or not at all
+    fsync_dir(cfg.root.parent)
     shutil.rmtree(work)
 
 

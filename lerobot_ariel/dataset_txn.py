@@ -39,7 +39,7 @@ def atomic_write_text(path: Path, text: str) -> None:
     fsync_dir(path.parent)
 
 
-def _fsync_tree(root: Path) -> None:
+def fsync_tree(root: Path) -> None:
     """Flush what was written under ``root`` to disk (hard links to committed files already are)."""
     for dirpath, _, files in os.walk(root):
         for name in files:
@@ -76,9 +76,7 @@ class DatasetTransaction:
             return
         self.marker.with_name(self.marker.name + ".tmp").unlink(missing_ok=True)  # killed writing the marker
         shutil.rmtree(self.staging, ignore_errors=True)
-        if not self.root.exists() and self.retired.exists():  # not reachable by _swap's order; never lose data
-            os.replace(self.retired, self.root)
-        shutil.rmtree(self.retired, ignore_errors=True)
+        shutil.rmtree(self.retired, ignore_errors=True)  # only ever made after the marker: a leftover
         if self.root.exists() and not self.committed() and not any(self.root.iterdir()):
             self.root.rmdir()
 
@@ -89,7 +87,6 @@ class DatasetTransaction:
         The caller writes the new version there (``LeRobotDataset.resume(root=...)`` or ``.create``); an
         exception leaves the committed dataset as it was."""
         self.recover()
-        shutil.rmtree(self.staging, ignore_errors=True)
         if self.committed():
             self._stage_copy()
         try:
@@ -97,7 +94,7 @@ class DatasetTransaction:
         except BaseException:
             shutil.rmtree(self.staging, ignore_errors=True)
             raise
-        _fsync_tree(self.staging)
+        fsync_tree(self.staging)
         atomic_write_text(self.marker, json.dumps({"staging": self.staging.name}))  # the commit point
         self._swap()
 
@@ -122,3 +119,4 @@ class DatasetTransaction:
             fsync_dir(self.root.parent)
         shutil.rmtree(self.retired, ignore_errors=True)
         self.marker.unlink(missing_ok=True)
+        fsync_dir(self.root.parent)  # the marker must not come back after a power cut, beside a later .txn

@@ -466,7 +466,8 @@ def test_sigkill_mid_training_then_resume_keeps_every_trajectory(offline, tmp_pa
     state = json.loads(state_file.read_text())
     assert state["trial"] == 24 and [h["trial"] for h in state["history"]] == list(range(24))
     assert state["scheduled_resets"] == math.ceil(24 / 5)
-    assert state["unscheduled_resets"] >= 1  # the scene was set up again after the crash
+    if len(before) % 5:  # the scene was set up again after the crash (not when a scheduled reset came next)
+        assert state["unscheduled_resets"] >= 1
     ds = LeRobotDataset("local/x", root=out / "online_data")
     assert ds.meta.total_episodes == 24
     z = np.asarray(ds.hf_dataset.data.column("observation.task_embedding").combine_chunks().flatten())

@@ -19,6 +19,7 @@ import copy
 import json
 import logging
 import os
+import pickle
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -28,6 +29,7 @@ import numpy as np
 import torch
 
 from ..dataset_schema import DONE, REWARD
+from ..dataset_txn import atomic_write_text
 from ..errors import ArielError
 from ..policies.ariel.configuration_ariel import MC_RETURN, TASK_EMBEDDING
 from .buffer import OnlineBuffer, mc_returns, prior_sample, to_policy_batch
@@ -73,9 +75,7 @@ class LoopState:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    atomic_write_text(path, text)  # fsynced: after a power cut the loop state is the old one or the new one
 
 
 class Finetuner:
@@ -437,6 +437,9 @@ class Finetuner:
                 bar.update(1)
                 fwd, bwd = (f"{st.successes[d]}/{st.attempts[d]}" for d in (FORWARD, BACKWARD))
                 bar.set_postfix(dir=st.direction[0], fwd=fwd, bwd=bwd, resets=st.interventions)
+            if not st.evals or st.evals[-1]["trial"] != st.trial:  # the last trials came back with a resume
+                self._log_eval(self.evaluate())
+                self.save_checkpoint()
         finally:
             bar.close()
             self.logger.close()
@@ -537,10 +540,11 @@ class Finetuner:
         st = LoopState(**saved)
         if ckpt is not None:
             try:  # tensors and plain containers only: a checkpoint from elsewhere cannot run code here
-                blob = torch.load(ckpt / "training_state.pt", weights_only=True)
-            except Exception as e:  # noqa: BLE001 - torn, foreign or hostile: all one answer
+                blob = torch.load(ckpt / "training_state.pt", weights_only=True, map_location=self.cfg.device)
+            except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as e:  # torn, foreign or hostile
+                first = (str(e).strip().splitlines() or [""])[0][:160]
                 raise FinetuneError(
-                    f"{ckpt / 'training_state.pt'} is not a checkpoint this can load ({type(e).__name__}): remove "
+                    f"{ckpt / 'training_state.pt'} is not a checkpoint this can load ({type(e).__name__}: {first}): remove "
                     f"{ckpt} and write an earlier checkpoint's name into {self.out / CHECKPOINTS / 'last.txt'}"
                 ) from None
             self.optimizer.load_state_dict(blob["optimizer"])
@@ -566,12 +570,15 @@ class Finetuner:
                 scheduled = i % self.cfg.external_reset_every == 0
                 reason = ("scheduled" if scheduled else "unscheduled") if external else None
                 self._bookkeep(d, z, success, reason, list(frames[REWARD]))
+        self._save_loop_state()  # with the replayed trials (a run that ends now must leave them on disk)
         # Pending trajectories stay pending (they are safe on disk): the next append takes them along, so
         # the first new trial does not wait for one.
-        # The scene itself was lost with the process: a person sets it up again (not counted as a trial).
-        self.env.set_direction(self.state.direction)
-        self.env.external_reset()
-        self.state.unscheduled_resets += 1
+        # The scene itself was lost with the process: a person sets it up again (not counted as a trial),
+        # unless the next trial starts with a scheduled reset anyway.
+        if self.state.trial % self.cfg.external_reset_every:
+            self.env.set_direction(self.state.direction)
+            self.env.external_reset()
+            self.state.unscheduled_resets += 1
         print(f"[ariel-finetune] resumed at trial {self.state.trial} (networks from trial "
               f"{self.state.checkpoint_trial}, {len(self.buffer)} online frames)", flush=True)  # fmt: skip
 

@@ -5,7 +5,7 @@ footer is unreadable, so a crash while a dataset is open loses everything since 
 reopening with ``LeRobotDataset.resume`` costs ~1 s on 2 cores, growing with the number of episodes.
 So a finished trajectory is first written atomically to ``<root>_pending/<trial>.npz`` (milliseconds),
 and every ``flush_every`` trajectories the pending ones are appended to the dataset in one transaction
-(``committed_append`` in ``dataset_txn.py``): the new dataset is built beside the committed one and
+(``DatasetTransaction`` in ``dataset_txn.py``): the new dataset is built beside the committed one and
 swapped in, so a SIGKILL at any instant leaves the committed dataset or the new one, never a mix.
 Episode ``i`` of the online dataset is trial ``i``, which is how a pending file that a commit already
 holds is recognised (and dropped) after a kill between the commit and its clean-up.
@@ -100,9 +100,10 @@ class TrajectoryRecorder:
         if not paths:
             return 0
         first = self.num_episodes
-        if int(paths[0].stem) != first:
-            raise RuntimeError(f"{self.pending_dir}: the next trajectory is trial {int(paths[0].stem)}, "
-                               f"but the dataset holds {first} episodes")  # fmt: skip
+        trials = [int(p.stem) for p in paths]
+        if trials != list(range(first, first + len(paths))):
+            raise RuntimeError(f"{self.pending_dir}: pending trials {trials[0]}..{trials[-1]} do not follow the "
+                               f"dataset's {first} episodes one by one")  # fmt: skip
         with self.txn.new_version() as staging:
             if self._exists():
                 ds = LeRobotDataset.resume(self.repo_id, root=staging)
@@ -152,16 +153,19 @@ def _recover_legacy_backup(root: Path) -> None:
         return
     import pyarrow.parquet as pq
 
-    shutil.rmtree(root / "meta", ignore_errors=True)
-    os.replace(backup, root / "meta")
-    named = set()
-    for f in (root / "meta" / "episodes").rglob("*.parquet"):
+    if not (backup / "info.json").exists():  # killed while the old code removed a committed append's backup
+        shutil.rmtree(backup)
+        return
+    named = set()  # the torn file goes first: once meta/ is swapped back, nothing would tell it apart
+    for f in (backup / "episodes").rglob("*.parquet"):
         t = pq.read_table(f, columns=["data/chunk_index", "data/file_index"]).to_pydict()
         named.update(zip(t["data/chunk_index"], t["data/file_index"], strict=True))
     for f in (root / "data").rglob("*.parquet"):
         chunk, file = int(f.parent.name.split("-")[1]), int(f.stem.split("-")[1])
         if (chunk, file) not in named:
             f.unlink()
+    shutil.rmtree(root / "meta", ignore_errors=True)
+    os.replace(backup, root / "meta")
 
 
 def load_pending(path: Path):
