@@ -27,6 +27,15 @@ def _write(rec, trial):
     rec.write(trial, _frames(rec.feats, trial), "t", np.eye(3)[trial % 3], backward=bool(trial % 2), external=False)
 
 
+def _committed(root, n):
+    """A recorder at ``root`` whose dataset holds trials 0..n-1."""
+    rec = _recorder(root)
+    for t in range(n):
+        _write(rec, t)
+    rec.flush()
+    return rec
+
+
 def _trials_on_disk(root):
     rec = _recorder(root)  # recovers, as a resumed run does
     return [int(round(float(frames["action"][0, 0]))) for frames, *_ in rec.trajectories(KEYS)], rec
@@ -42,10 +51,8 @@ def test_an_append_killed_at_any_step_of_its_commit_leaves_old_or_new(tmp_path, 
     """The commit's renames and removals, cut off one after another (an exception leaves the files as a kill
     would): the recovered dataset has every trajectory once, whole."""
     root = tmp_path / "online_data"
-    rec = _recorder(root)
-    for t in range(3):
-        _write(rec, t)
-    assert rec.flush() == 3
+    rec = _committed(root, 3)
+    assert rec.num_episodes == 3
     for t in range(3, 5):
         _write(rec, t)
 
@@ -96,10 +103,7 @@ def test_an_append_killed_at_any_step_of_its_commit_leaves_old_or_new(tmp_path, 
 
 def test_a_half_built_new_version_is_thrown_away(tmp_path):
     root = tmp_path / "online_data"
-    rec = _recorder(root)
-    for t in range(2):
-        _write(rec, t)
-    rec.flush()
+    rec = _committed(root, 2)
     _write(rec, 2)
     txn = DatasetTransaction(root)
     os.link(root / "meta" / "info.json", tmp_path / "keep")  # the committed metadata must not change in place
@@ -135,10 +139,7 @@ def test_a_run_from_before_the_transactions_recovers_its_backup_and_drops_the_to
     import shutil
 
     root = tmp_path / "online_data"
-    rec = _recorder(root)
-    for t in range(2):
-        _write(rec, t)
-    rec.flush()
+    _committed(root, 2)
     shutil.copytree(root / "meta", root / "meta.bak")  # the old recorder's append, killed mid-write
     (root / "data" / "chunk-000" / "file-001.parquet").write_bytes(b"PAR1 torn")
     (root / "meta" / "info.json").write_text("{broken")
