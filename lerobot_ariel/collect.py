@@ -76,6 +76,12 @@ class CollectionReport:
     def trajectories(self) -> int:
         return sum(s.trajectories for s in self.per_task.values())
 
+    @classmethod
+    def from_dict(cls, saved: dict) -> CollectionReport:
+        """Back from ``asdict`` (done.json) or the dataset's ariel_collection.json."""
+        per_task = {k: TaskStats(v["trajectories"], v["successes"]) for k, v in saved["per_task"].items()}
+        return cls(per_task, saved["frames"], saved["external_resets"], saved["seconds"])
+
     def merge(self, other: CollectionReport) -> None:
         for name, stats in other.per_task.items():
             mine = self.per_task.setdefault(name, TaskStats())
@@ -174,9 +180,7 @@ class PairLog:
         atomic_write_text(self.dir / "done.json", json.dumps(asdict(report)))
 
     def report(self) -> CollectionReport:
-        saved = json.loads((self.dir / "done.json").read_text())
-        per_task = {k: TaskStats(**v) for k, v in saved.pop("per_task").items()}
-        return CollectionReport(per_task=per_task, **saved)
+        return CollectionReport.from_dict(json.loads((self.dir / "done.json").read_text()))
 
     def drop_trajectory_files(self) -> None:
         for path in self.dir.glob("*.npz"):
@@ -259,9 +263,7 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
                     log.truncate(index)
             if index >= len(log):
                 log.write(frames, task, env.task_description, segment, success)
-                if progress is not None:
-                    progress(1)
-            elif progress is not None:
+            if progress is not None:
                 progress(1)
             counts[task] += 1
             since_reset += 1
@@ -526,12 +528,7 @@ def _collected_here(cfg: CollectionConfig) -> bool:
 
 
 def _saved_report(root: Path) -> CollectionReport:
-    saved = json.loads((root / "meta" / COLLECTION_FILE).read_text())
-    report = CollectionReport(frames=saved["frames"], external_resets=saved["external_resets"],
-                              seconds=saved["seconds"])  # fmt: skip
-    for task, stats in saved["per_task"].items():
-        report.per_task[task] = TaskStats(stats["trajectories"], stats["successes"])
-    return report
+    return CollectionReport.from_dict(json.loads((root / "meta" / COLLECTION_FILE).read_text()))
 
 
 def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport, start: float) -> None:

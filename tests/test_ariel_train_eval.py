@@ -141,6 +141,13 @@ def test_train_and_eval_image_policy(image_data, tmp_path):
     assert_one_line_error(res, "lerobot-eval", "--env.image_size=48")
 
 
+_STATE_FEATURES = {  # a state-only dataset's inputs and action, as ariel-collect --no-images writes them
+    "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
+    "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
+    "action": {"dtype": "float32", "shape": (7,), "names": None},
+}
+
+
 def _no_reward_dataset(root: Path) -> None:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -149,11 +156,7 @@ def _no_reward_dataset(root: Path) -> None:
         fps=24,
         root=root,
         use_videos=False,
-        features={
-            "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
-            "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
-            "action": {"dtype": "float32", "shape": (7,), "names": None},
-        },
+        features=dict(_STATE_FEATURES),
     )
     for _ in range(4):
         ds.add_frame(
@@ -179,9 +182,7 @@ def _nan_action_dataset(root: Path, finite_stats: bool = False) -> None:
         root=root,
         use_videos=False,
         features={
-            "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
-            "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
-            "action": {"dtype": "float32", "shape": (7,), "names": None},
+            **_STATE_FEATURES,
             "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
             "next.done": {"dtype": "bool", "shape": (1,), "names": None},
         },
