@@ -22,7 +22,7 @@ def bare_writer_rate(src_root: Path, repo_id: str, max_episodes: int) -> tuple[i
     import datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_ariel.collect import FPS, ROBOT_TYPE
+    from lerobot_ariel.dataset_schema import FPS, SIM_ROBOT_TYPE as ROBOT_TYPE
 
     datasets.disable_progress_bars()
     src = LeRobotDataset(repo_id, root=src_root)

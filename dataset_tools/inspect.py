@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE, read_task_table
+from lerobot_ariel.dataset_schema import DONE, REWARD
+from lerobot_ariel.task_table import TASK_TABLE_FILE, read_task_table
 from lerobot_ariel.errors import ArielError
 
 

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_ariel.dataset_schema import DONE, REWARD, TASK_TABLE_FILE
+from lerobot_ariel.dataset_schema import DONE, REWARD
+from lerobot_ariel.task_table import TASK_TABLE_FILE
 
 from .inspect import DatasetError
 from .task_rows import task_row

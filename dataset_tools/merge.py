@@ -7,7 +7,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from lerobot_ariel.dataset_schema import TASK_TABLE_FILE, read_task_table
+from lerobot_ariel.task_table import TASK_TABLE_FILE, read_task_table
 
 from .inspect import DatasetError, load, validate
 

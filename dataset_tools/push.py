@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lerobot_ariel.dataset_schema import read_task_table
+from lerobot_ariel.task_table import read_task_table
 
 from .inspect import DatasetError, load, summary_table, validate
 

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from lerobot_ariel.dataset_schema import TASK_TABLE_FILE
+from lerobot_ariel.task_table import TASK_TABLE_FILE
 
 from .inspect import DatasetError
 

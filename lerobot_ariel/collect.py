@@ -22,13 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
-from .dataset_schema import DONE, REWARD, features, image_key, next_key, write_task_table
-from .envs.widowx_env import CAMERA, WidowXPickPlaceEnv
+from .dataset_schema import CAMERA, DONE, FORWARD, FPS, REWARD, SIM_ROBOT_TYPE, features, image_key, next_key
+from .task_table import write_task_table
+from .envs.widowx_env import WidowXPickPlaceEnv
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .tasks import TaskError, default_registry
 
-FPS = 24
-ROBOT_TYPE = "widowx_sim"
 _PARTIAL = ".partial"  # a trajectory file still being written
 
 
@@ -97,7 +96,7 @@ def check_tasks(tasks: list[str]) -> list[str]:
     out = []
     for key in tasks:
         task = registry.get(key)
-        if task.direction != "forward":
+        if task.direction != FORWARD:
             task = registry.tasks[task.reverse]
         if task.name not in out:
             out.append(task.name)
@@ -310,7 +309,7 @@ def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):
         fps=FPS,
         features=features(cfg.image_size, cfg.cameras, cfg.use_videos, cfg.next_observations),
         root=root,
-        robot_type=ROBOT_TYPE,
+        robot_type=SIM_ROBOT_TYPE,
         use_videos=cfg.use_videos,
         image_writer_threads=4 if cfg.with_images and not cfg.use_videos else 0,
     )

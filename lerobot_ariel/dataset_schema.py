@@ -1,37 +1,61 @@
-"""The LeRobotDataset schema of ARIEL data, and the task table stored beside it.
+"""The schema every part of ARIEL agrees on: directions, feature names, state and action names, fps.
+
+This module is the bottom of the package: the simulator, the env, the policy, the dataset tools and
+the online loop import their names from here, and it imports nothing of ours.
 
 Frame features: ``observation.images.<camera>`` (HxWx3, image or video), ``observation.state``
 (16-D robot state), ``observation.environment_state`` (object and container poses), ``action``
 (7-D), ``next.reward`` (0/1 after the action), ``next.done`` (True on the last frame of a
 trajectory), and the task string. One trajectory is one episode. Optionally (``ariel-collect
---next-observations``) ``observation.next_state`` and ``observation.next_environment_state``, the
-state after the action, so that state-based training reads (s, s') from one row.
+--next_observations=true``) ``observation.next_state`` and ``observation.next_environment_state``,
+the state after the action, so that state-based training reads (s, s') from one row.
 
-``meta/ariel_tasks.json`` maps every task string of the dataset to its direction, object,
-container and paired reverse task, so that any consumer can tell forward from backward tasks
-without this package.
+``meta/ariel_tasks.json`` (see ``task_table.py``) maps every task string of the dataset to its
+direction, object, container and paired reverse task.
 """
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
+from typing import Literal
 
-from .envs.configuration_ariel_widowx import ENV_STATE_DIM
-from .envs.widowx_env import ACTION_NAMES
-from .sim.robot import STATE_NAMES
-from .tasks import TaskRegistry
+# ---- directions: a forward task does it, its backward task undoes it (the reset skill)
+FORWARD, BACKWARD = "forward", "backward"
+DIRECTIONS = (FORWARD, BACKWARD)
+Direction = Literal["forward", "backward"]
 
-TASK_TABLE_FILE = "meta/ariel_tasks.json"
+
+def other_direction(direction: str) -> str:
+    return BACKWARD if direction == FORWARD else FORWARD
+
+
+# ---- the robot and its recording
+FPS = 24  # control rate: 10 physics substeps of 1/240 s per action
+SIM_ROBOT_TYPE = "widowx_sim"
+CAMERA = "top"
+ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
+FINGER_JOINTS = ("left_finger", "right_finger")
+STATE_NAMES = (
+    [f"{j}.pos" for j in ARM_JOINTS]
+    + ["ee.x", "ee.y", "ee.z", "ee.qx", "ee.qy", "ee.qz", "ee.qw"]
+    + [f"{j}.pos" for j in FINGER_JOINTS]
+    + ["gripper_open"]
+)
+ACTION_NAMES = ("delta_x", "delta_y", "delta_z", "delta_roll", "delta_pitch", "delta_yaw", "gripper")
+NUM_DISTRACTORS = 2
+ENV_STATE_DIM = 7 * (2 + NUM_DISTRACTORS)  # target, container, distractors: xyz + quaternion each
+
+# ---- feature keys (LeRobot's names)
+STATE = "observation.state"
+ENV_STATE = "observation.environment_state"
+ACTION = "action"
 REWARD = "next.reward"
 DONE = "next.done"
+TASK_EMBEDDING = "observation.task_embedding"  # the online phase's continuous task input z
+NEXT_STATE_KEYS = (STATE, ENV_STATE)
 
 
 def image_key(camera: str) -> str:
     return f"observation.images.{camera}"
-
-
-NEXT_STATE_KEYS = ("observation.state", "observation.environment_state")
 
 
 def next_key(key: str) -> str:
@@ -45,8 +69,23 @@ def is_next_key(key: str) -> bool:
     return key.startswith("observation.next_")
 
 
+# ---- env observation <-> dataset feature: the one mapping (the env's dict keys are gym-hil's and LeRobot's)
+ENV_TO_FEATURE = {"agent_pos": STATE, "environment_state": ENV_STATE, f"pixels.{CAMERA}": image_key(CAMERA)}
+
+
+def feature_value(obs: dict, key: str):
+    """The value of dataset feature ``key`` in an env observation (``agent_pos``, ``pixels`` ...)."""
+    for env_key, feature in ENV_TO_FEATURE.items():
+        if feature == key:
+            head, _, camera = env_key.partition(".")
+            return obs[head][camera] if camera else obs[head]
+    if key.startswith("observation.images."):
+        return obs["pixels"][key.removeprefix("observation.images.")]
+    raise KeyError(f"{key!r} is not an observation feature of the env (known: {sorted(ENV_TO_FEATURE.values())})")
+
+
 def features(
-    image_size: int, cameras: tuple[str, ...] = ("top",), use_videos: bool = False, next_observations: bool = False
+    image_size: int, cameras: tuple[str, ...] = (CAMERA,), use_videos: bool = False, next_observations: bool = False
 ) -> dict:
     feats = {
         image_key(cam): {
@@ -58,9 +97,9 @@ def features(
     }
     feats.update(
         {
-            "observation.state": {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
-            "observation.environment_state": {"dtype": "float32", "shape": (ENV_STATE_DIM,), "names": None},
-            "action": {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
+            STATE: {"dtype": "float32", "shape": (len(STATE_NAMES),), "names": list(STATE_NAMES)},
+            ENV_STATE: {"dtype": "float32", "shape": (ENV_STATE_DIM,), "names": None},
+            ACTION: {"dtype": "float32", "shape": (len(ACTION_NAMES),), "names": list(ACTION_NAMES)},
             REWARD: {"dtype": "float32", "shape": (1,), "names": None},
             DONE: {"dtype": "bool", "shape": (1,), "names": None},
         }
@@ -69,23 +108,3 @@ def features(
         for key in NEXT_STATE_KEYS:
             feats[next_key(key)] = dict(feats[key])
     return feats
-
-
-def write_task_table(root: str | Path, registry: TaskRegistry, tasks: list[str]) -> Path:
-    """Write the task table for ``tasks`` (names) and their reverses into the dataset at ``root``."""
-    table = registry.to_dict()
-    keep = set()
-    for name in tasks:
-        t = registry.tasks[name]
-        keep.update({t.description, registry.tasks[t.reverse].description})
-    path = Path(root) / TASK_TABLE_FILE
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({k: v for k, v in table.items() if k in keep}, indent=2, sort_keys=True))
-    return path
-
-
-def read_task_table(root: str | Path) -> dict[str, dict]:
-    path = Path(root) / TASK_TABLE_FILE
-    if not path.exists():
-        raise FileNotFoundError(f"{path} is missing: this is not an ARIEL dataset (or it predates the task table)")
-    return json.loads(path.read_text())

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from .dataset_schema import FORWARD
 from .envs.widowx_env import WidowXPickPlaceEnv
 from .sim.robot import DOWN_ORIENTATION
 
@@ -58,7 +59,7 @@ class ScriptedPickPlacePolicy:
         self.release_steps = 0
         wrong = self.settings.wrong_place_prob > 0 and self.rng.random() < self.settings.wrong_place_prob
         self.wrong_place = bool(wrong)
-        if (self.env.direction == "forward") != wrong:
+        if (self.env.direction == FORWARD) != wrong:
             cpos, _ = scene.sim.pose(scene.container.uid)
             self.drop_xy = cpos[:2].copy()
         else:

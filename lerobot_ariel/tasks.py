@@ -10,15 +10,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Literal
 
 import yaml
 
+from .dataset_schema import BACKWARD, FORWARD, NUM_DISTRACTORS, Direction
 from .errors import ArielError
 
-Direction = Literal["forward", "backward"]
 SPLITS = ("train", "test")
-NUM_DISTRACTORS = 2
 
 
 class TaskError(ArielError):
@@ -116,7 +114,7 @@ class TaskRegistry:
                 f"put the {o_phrase} {c.preposition} the {c_phrase}",
                 obj,
                 cont,
-                "forward",
+                FORWARD,
                 bwd,
                 split,
                 tuple(distractors),
@@ -126,7 +124,7 @@ class TaskRegistry:
                 f"take the {o_phrase} {back_text} the {c_phrase}",
                 obj,
                 cont,
-                "backward",
+                BACKWARD,
                 fwd,
                 split,
                 tuple(distractors),

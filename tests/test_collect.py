@@ -11,7 +11,7 @@ import pytest
 from _cli import collect_tiny
 
 from lerobot_ariel.collect import CollectionConfig, PairLog, collect_pair
-from lerobot_ariel.dataset_schema import read_task_table
+from lerobot_ariel.task_table import read_task_table
 
 
 def _cli(*args, cwd=None):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from _cli import collect_tiny, tree_state
 
-from lerobot_ariel.dataset_schema import TASK_TABLE_FILE
+from lerobot_ariel.task_table import TASK_TABLE_FILE
 
 
 def _tool(*args):
@@ -107,7 +107,7 @@ def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0, act
         ds.add_frame(frame)
     ds.save_episode()
     ds.finalize()
-    from lerobot_ariel.dataset_schema import write_task_table
+    from lerobot_ariel.task_table import write_task_table
     from lerobot_ariel.tasks import default_registry
 
     write_task_table(root, default_registry(), ["duck_in_bowl"])

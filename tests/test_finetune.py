@@ -61,7 +61,7 @@ class ScheduledEnv:
     """A TrialEnv whose trials succeed on a fixed schedule (no physics): for Algorithm 1's bookkeeping."""
 
     def __init__(self, succeed):
-        from lerobot_ariel.envs.configuration_ariel_widowx import ENV_STATE_DIM
+        from lerobot_ariel.dataset_schema import ENV_STATE_DIM
         from lerobot_ariel.online.trial_env import FORWARD
 
         self.forward_task, self.backward_task = "duck_in_box", "duck_out_of_box"

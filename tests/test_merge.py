@@ -19,7 +19,7 @@ def _demos(root: Path, fps: int = 24, robot_type: str = "widowx_sim"):
     """Teleoperated-style demos of a new task: camera, state, action, labelled rewards; no env state."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_ariel.dataset_schema import write_task_table
+    from lerobot_ariel.task_table import write_task_table
     from lerobot_ariel.tasks import default_registry
 
     feats = {

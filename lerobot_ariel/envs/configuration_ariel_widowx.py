@@ -7,15 +7,13 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
-from ..sim.robot import STATE_NAMES
-from ..tasks import NUM_DISTRACTORS, default_registry
-from .widowx_env import CAMERA, check_image_size, check_obs_type
+from ..dataset_schema import ACTION, CAMERA, ENV_STATE_DIM, ENV_TO_FEATURE, STATE_NAMES
+from ..tasks import default_registry
+from .widowx_env import check_image_size, check_obs_type
 
 GYM_NAMESPACE = "gym_ariel_widowx"
 GYM_ID = f"{GYM_NAMESPACE}/PickPlace-v0"
-ENV_STATE_DIM = 7 * (2 + NUM_DISTRACTORS)  # target, container, distractors: xyz + quaternion each
 
 
 @EnvConfig.register_subclass("ariel_widowx")
@@ -44,14 +42,7 @@ class ArielWidowXEnvConfig(EnvConfig):
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(7,))}
     )
-    features_map: dict[str, str] = field(
-        default_factory=lambda: {
-            ACTION: ACTION,
-            "agent_pos": OBS_STATE,
-            "environment_state": OBS_ENV_STATE,
-            f"pixels.{CAMERA}": f"{OBS_IMAGES}.{CAMERA}",
-        }
-    )
+    features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, **ENV_TO_FEATURE})
 
     def __post_init__(self):
         check_obs_type(self.obs_type)

@@ -9,14 +9,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..sim.robot import STATE_NAMES
+from ..dataset_schema import ACTION_NAMES, BACKWARD, CAMERA, STATE_NAMES
 from ..sim.scene import PickPlaceScene, SceneSettings
 from ..tasks import Task, TaskError, TaskRegistry, default_registry
 
 OBS_TYPES = ("pixels", "pixels_agent_pos", "state", "pixels_state")
 IMAGE_SIZES = (48, 64, 128)
-CAMERA = "top"
-ACTION_NAMES = ("delta_x", "delta_y", "delta_z", "delta_roll", "delta_pitch", "delta_yaw", "gripper")
 
 
 def check_image_size(size: int) -> None:
@@ -140,7 +138,7 @@ class WidowXPickPlaceEnv(gym.Env):
 
     def external_reset(self) -> None:
         """A new layout, as a person would set the scene up (counted in ``external_resets``)."""
-        self.scene.external_reset(self.np_random, target_inside=self._task.direction == "backward")
+        self.scene.external_reset(self.np_random, target_inside=self._task.direction == BACKWARD)
         self._has_layout = True
         self.external_resets += 1
 

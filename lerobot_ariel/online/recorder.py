@@ -20,10 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..collect import FPS, ROBOT_TYPE
 from ..dataset_txn import DatasetTransaction
-from ..dataset_schema import DONE, REWARD, TASK_TABLE_FILE, features
-from ..policies.ariel.configuration_ariel import TASK_EMBEDDING
+from ..dataset_schema import DONE, FPS, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING, features
+from ..task_table import TASK_TABLE_FILE
 
 DIRECTION = "direction"  # 0 forward, 1 backward
 EXTERNAL_RESET = "external_reset"  # the trajectory started right after an external reset
@@ -109,7 +108,7 @@ class TrajectoryRecorder:
                 ds = LeRobotDataset.resume(self.repo_id, root=staging)
             else:
                 ds = LeRobotDataset.create(
-                    repo_id=self.repo_id, fps=FPS, features=self.feats, root=staging, robot_type=ROBOT_TYPE,
+                    repo_id=self.repo_id, fps=FPS, features=self.feats, root=staging, robot_type=SIM_ROBOT_TYPE,
                     use_videos=False,
                 )  # fmt: skip
             disable_progress_bar()  # LeRobot's loaders switch the bars back on

@@ -8,20 +8,13 @@ from importlib import resources
 import numpy as np
 import pybullet as p
 
+from ..dataset_schema import ARM_JOINTS, FINGER_JOINTS
 from .bullet import Bullet
 
-ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate")
-FINGER_JOINTS = ("left_finger", "right_finger")
 TCP_LINK = "ee_gripper_link"
 # Gripper pointing straight down, fingers opening along the world x axis, arm facing +y.
 DOWN_ORIENTATION = tuple(p.getQuaternionFromEuler((0.0, np.pi / 2, np.pi / 2)))
 
-STATE_NAMES = (
-    [f"{j}.pos" for j in ARM_JOINTS]
-    + ["ee.x", "ee.y", "ee.z", "ee.qx", "ee.qy", "ee.qz", "ee.qw"]
-    + [f"{j}.pos" for j in FINGER_JOINTS]
-    + ["gripper_open"]
-)
 
 
 def urdf_path() -> str:

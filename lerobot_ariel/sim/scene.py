@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
+from ..dataset_schema import FORWARD
 from ..tasks import ContainerSpec, Task, TaskError, TaskRegistry
 from .bullet import Bullet, PhysicsSettings
 from .objects import FLOOR_THICKNESS, Body, load_container, load_object, respawn
@@ -159,7 +160,7 @@ class PickPlaceScene:
     def success(self, direction: str | None = None) -> bool:
         pos, _ = self.sim.pose(self.target.uid)
         direction = direction or self.task.direction
-        return self.in_container(pos) if direction == "forward" else self.out_of_container(pos)
+        return self.in_container(pos) if direction == FORWARD else self.out_of_container(pos)
 
     def needs_external_reset(self) -> str | None:
         """Why the scene cannot continue without a person (or ``reset()``), or None."""

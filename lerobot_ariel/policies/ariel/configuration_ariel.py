@@ -18,9 +18,9 @@ from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamConfig
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
+from ...dataset_schema import TASK_EMBEDDING  # noqa: F401  (the policy reads z from this key)
 from ...errors import ArielError
 
-TASK_EMBEDDING = "observation.task_embedding"
 MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_* options)
 NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")

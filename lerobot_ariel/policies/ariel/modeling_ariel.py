@@ -25,7 +25,8 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor, nn
 
-from ...dataset_schema import next_key, read_task_table
+from ...dataset_schema import next_key
+from ...task_table import read_task_table
 from ...errors import ArielError
 from . import awac_losses as L
 from .configuration_ariel import MC_RETURN, TASK_EMBEDDING, ARIELConfig, ARIELConfigError
