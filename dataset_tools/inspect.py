@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_ariel.dataset_schema import DONE, REWARD
-from lerobot_ariel.task_table import TASK_TABLE_FILE, read_task_table
+from lerobot_ariel.task_table import TaskTableError, read_task_table
 from lerobot_ariel.errors import ArielError
 
 
@@ -78,16 +78,11 @@ def validate(ds) -> list[TaskSummary]:
         raise DatasetError(f"{root}: no 'action' feature")
     if not any(k.startswith("observation.images.") or k == "observation.environment_state" for k in feats):
         raise DatasetError(f"{root}: needs camera images (observation.images.*) or observation.environment_state")
-    try:
-        table = read_task_table(root)
-    except FileNotFoundError as e:
-        raise DatasetError(
-            f"{root}: {TASK_TABLE_FILE} is missing, so forward and backward tasks cannot be told apart"
-        ) from e
     tasks = list(ds.meta.tasks.index)
-    missing = [t for t in tasks if t not in table]
-    if missing:
-        raise DatasetError(f"{root}: task(s) {missing} are not in {TASK_TABLE_FILE}")
+    try:  # meta/ariel_tasks.json, or the registry for registry tasks (LeRobot's edit tools drop the file)
+        table = read_task_table(root, tasks)
+    except TaskTableError as e:
+        raise DatasetError(str(e)) from e
     hf = ds.hf_dataset.with_format("numpy")
     reward = np.asarray(hf[REWARD], dtype=np.float64).reshape(-1)
     done = np.asarray(hf[DONE]).reshape(-1).astype(bool)

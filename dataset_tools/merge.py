@@ -47,8 +47,9 @@ def merge(roots: list[Path], output: Path, repo_id: str, drop_unshared: bool = F
             if a["dtype"] != b["dtype"] or tuple(a["shape"]) != tuple(b["shape"]):
                 raise DatasetError(f"'{k}' is {_describe(a)} in {roots[0]} but {_describe(b)} in {root}")
     table: dict[str, dict] = {}
-    for root in roots:
-        for task, row in read_task_table(root).items():
+    for ds, root in zip(dss, roots, strict=True):
+        # each part's own table, or its registry tasks' rows where LeRobot's edit tools dropped the file
+        for task, row in read_task_table(root, list(ds.meta.tasks.index)).items():
             if task in table and table[task]["direction"] != row["direction"]:
                 raise DatasetError(
                     f"task {task!r} is {table[task]['direction']} in one dataset, {row['direction']} in {root}"

@@ -3,9 +3,10 @@ that lists its tasks and their directions."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from lerobot_ariel.task_table import read_task_table
+from lerobot_ariel.task_table import TASK_TABLE_FILE, read_task_table, stored_task_table
 
 from .inspect import DatasetError, load, summary_table, validate
 
@@ -21,7 +22,7 @@ CITATION = """@inproceedings{walke2022ariel,
 def card_description(ds) -> str:
     """The card's description: what the data is, and the task table with directions and counts."""
     summaries = validate(ds)
-    table = read_task_table(ds.root)
+    table = read_task_table(ds.root, list(ds.meta.tasks.index))
     lines = [
         "Multi-task robot data for ARIEL (autonomous RL from prior data), made with "
         "[lerobot-ariel](https://pypi.org/project/lerobot_policy_ariel/). Every task string below is a "
@@ -48,6 +49,11 @@ def push(root: Path, repo_id: str, private: bool = False, license: str = "apache
         raise DatasetError(f"--repo-id {repo_id!r} must be a Hub id 'user_or_org/name'")
     ds = load(root, repo_id)
     description = card_description(ds)  # validates first: nothing unusable is pushed
+    # push_to_hub uploads the folder as it is (all but images/): a table that LeRobot's edit tools dropped
+    # goes up rebuilt from the registry, so a pull (which fetches meta/) brings it back
+    table = read_task_table(ds.root, list(ds.meta.tasks.index))
+    if stored_task_table(ds.root) != table:
+        (Path(ds.root) / TASK_TABLE_FILE).write_text(json.dumps(table, indent=2, sort_keys=True))
     try:
         ds.push_to_hub(
             branch=branch,

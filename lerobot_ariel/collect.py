@@ -22,9 +22,23 @@ from pathlib import Path
 import numpy as np
 
 from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
-from .dataset_schema import CAMERA, DONE, FORWARD, FPS, REWARD, SIM_ROBOT_TYPE, features, image_key, next_key
+from .dataset_schema import (
+    BACKWARD,
+    CAMERA,
+    DONE,
+    ENV_STATE,
+    FORWARD,
+    FPS,
+    NEXT_STATE_KEYS,
+    REWARD,
+    SIM_ROBOT_TYPE,
+    STATE,
+    features,
+    image_key,
+    other_direction,
+)
 from .task_table import write_task_table
-from .envs.widowx_env import WidowXPickPlaceEnv
+from .practice import ResetFreeRule, SimTrialEnv, rollout
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .tasks import TaskError, default_registry
 
@@ -205,53 +219,45 @@ def _segment_seeds(pair_seed: int, segment: int) -> tuple[int, int]:
 def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, progress=None) -> CollectionReport:
     """Collect ``trajectories_per_task`` trajectories of ``forward`` and of its backward task into ``log``.
 
-    Trajectories already in ``log`` are kept: the last segment on disk is simulated again from its
-    external reset to bring the scene back (its stored trajectories are checked, not written again), and
-    collection goes on from there."""
+    The scripted policy practises by the reset-free rule (``practice.ResetFreeRule``); once a direction has
+    all its trajectories, the scene is set up for the other one. Trajectories already in ``log`` are kept:
+    the last segment on disk is simulated again from its external reset to bring the scene back (its
+    stored trajectories are checked, not written again), and collection goes on from there."""
     if log.complete:
         if progress is not None:
             progress(2 * cfg.trajectories_per_task)
         return log.report()
     obs_type = "pixels_state" if cfg.with_images else "state"
-    env = WidowXPickPlaceEnv(task=forward, obs_type=obs_type, image_size=cfg.image_size, reset_free=True)
+    world = SimTrialEnv(forward, obs_type=obs_type, image_size=cfg.image_size, seed=None)
     policy = ScriptedPickPlacePolicy(
-        env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob)
+        world.env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob)
     )
-    backward = env.registry.tasks[forward].reverse
-    counts = {forward: 0, backward: 0}
-    segment, task = 0, forward
+    rule = ResetFreeRule(cfg.external_reset_every)
+    counts = {FORWARD: 0, BACKWARD: 0}
+    segment, direction, first = 0, FORWARD, 0
     if log.records:  # resume at the start of the last segment on disk
         segment = log.records[-1]["segment"]
         first = next(i for i, r in enumerate(log.records) if r["segment"] == segment)
-        task = log.records[first]["task"]
+        direction = _direction_of(world, log.records[first]["task"])
         for r in log.records[:first]:
-            counts[r["task"]] += 1
+            counts[_direction_of(world, r["task"])] += 1
         if progress is not None:
             progress(first)
-    index = sum(counts.values())  # of the next trajectory in the pair
-
-    def external_reset(task: str):
-        env.set_task(task)
-        env_seed, policy_seed = _segment_seeds(seed, segment)
-        policy.rng = np.random.default_rng(policy_seed)
-        return env.reset(seed=env_seed, options={"external_reset": True})[0]
-
-    obs = external_reset(task)
-    since_reset = 0
+    keys = [*map(image_key, cfg.cameras), STATE, ENV_STATE]
+    next_keys = NEXT_STATE_KEYS if cfg.next_observations else ()
     try:
-        while min(counts.values()) < cfg.trajectories_per_task:
-            if since_reset:
-                if counts[env.task] >= cfg.trajectories_per_task:
-                    segment += 1  # this direction is done: set the scene up for the other one
-                    obs, since_reset = external_reset(env.registry.tasks[env.task].reverse), 0
-                elif since_reset >= cfg.external_reset_every or env.needs_external_reset():
-                    segment += 1
-                    obs, since_reset = external_reset(env.task), 0
-                else:
-                    obs, _ = env.reset()  # arm only
+        for index in range(first, 2 * cfg.trajectories_per_task):
+            # the segment's own seeds: an external reset here reseeds the scene and the scripted policy
+            env_seed, policy_seed = _segment_seeds(seed, segment if index == first else segment + 1)
+            done = "direction done" if counts[direction] >= cfg.trajectories_per_task else None
+            obs, reason = rule.start_trial(world, index, other_direction(direction) if done else direction,
+                                           seed=env_seed, reason="resume" if index == first else done)  # fmt: skip
+            if reason:
+                segment += index != first
+                policy.rng = np.random.default_rng(policy_seed)
+            direction = world.direction
             policy.reset()
-            task = env.task
-            frames, obs, success = _trajectory(env, policy, obs, cfg)
+            frames, obs, success = rollout(world, lambda _obs: policy(), obs, cfg.steps, keys, next_keys)
             if index < len(log):  # re-simulated to bring the scene back
                 if _digest(frames) != log.records[index]["digest"]:
                     # the simulation did not repeat itself: keep what matches, go on from here
@@ -261,44 +267,19 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
                     )
                     log.truncate(index)
             if index >= len(log):
-                log.write(frames, task, env.task_description, segment, success)
+                log.write(frames, world.task, world.task_description(), segment, success)
             if progress is not None:
                 progress(1)
-            counts[task] += 1
-            since_reset += 1
-            index += 1
-            if success:
-                env.switch_direction()
+            counts[direction] += 1
+            direction = rule.next_direction(direction, success)
     finally:
-        env.close()
+        world.close()
     log.mark_complete(cfg.steps)
     return log.report()
 
 
-def _trajectory(env, policy, obs: dict, cfg: CollectionConfig) -> tuple[dict[str, np.ndarray], dict, bool]:
-    """One trajectory of ``cfg.steps`` scripted steps, as arrays of the dataset's features."""
-    rows: dict[str, list] = {}
-
-    def put(key, value):
-        rows.setdefault(key, []).append(value)
-
-    success = False
-    for t in range(cfg.steps):
-        action = policy()
-        next_obs, reward, _, _, _ = env.step(action)
-        for cam in cfg.cameras:
-            put(image_key(cam), obs["pixels"][cam])
-        put("observation.state", obs["agent_pos"])
-        put("observation.environment_state", obs["environment_state"])
-        put("action", action)
-        put(REWARD, np.array([reward], dtype=np.float32))
-        put(DONE, np.array([t == cfg.steps - 1]))
-        if cfg.next_observations:
-            put(next_key("observation.state"), next_obs["agent_pos"])
-            put(next_key("observation.environment_state"), next_obs["environment_state"])
-        obs = next_obs
-        success = success or reward > 0
-    return {k: np.stack(v) for k, v in rows.items()}, obs, success
+def _direction_of(world: SimTrialEnv, task: str) -> str:
+    return FORWARD if task == world.forward_task else BACKWARD
 
 
 def _create_dataset(repo_id: str, root: Path, cfg: CollectionConfig):

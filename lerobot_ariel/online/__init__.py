@@ -2,7 +2,8 @@
 
 from .cem import CEMSettings, TaskEmbeddingCEM
 from .config import DatasetSpec, FinetuneConfig
-from .trial_env import RewardSource, RobotTrialEnv, SimTrialEnv, TrialEnv
+from ..practice import SimTrialEnv, TrialEnv
+from .trial_env import RewardSource, RobotTrialEnv
 
 __all__ = [
     "CEMSettings",

@@ -134,8 +134,8 @@ def _append_episode(ds, task: str, z: np.ndarray, backward: bool, external: bool
     keys = [k for k in ds.meta.features if k in frames]
     for t in range(len(frames[REWARD])):
         frame = {k: frames[k][t] for k in keys}
-        frame[REWARD] = np.asarray([frames[REWARD][t]], np.float32)
-        frame[DONE] = np.asarray([frames[DONE][t]], bool)
+        frame[REWARD] = np.asarray(frames[REWARD][t], np.float32).reshape(1)
+        frame[DONE] = np.asarray(frames[DONE][t], bool).reshape(1)
         frame[TASK_EMBEDDING] = z
         frame[DIRECTION] = np.asarray([int(backward)], np.int64)
         frame[EXTERNAL_RESET] = np.asarray([external], bool)

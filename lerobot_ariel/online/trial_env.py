@@ -1,137 +1,22 @@
-"""Where online trials run: one interface for the simulator and for a real robot.
+"""Online trials on a real robot: any LeRobot ``Robot`` plus a ``RewardSource`` as a ``practice.TrialEnv``.
 
-Algorithm 1 needs reset-free trials: run M steps in the current direction, reward from the current
-direction's task, reset only the arm between trials, and now and then an external reset by a person
-(the intervention that ARIEL minimises). ``SimTrialEnv`` gives exactly that on the PyBullet WidowX;
-``RobotTrialEnv`` turns any LeRobot ``Robot`` plus a ``RewardSource`` (a success classifier, or a
-person's label at the end of each trial) into the same interface.
-
-Observations are in the env's format (``agent_pos``, ``environment_state``, ``pixels``), so LeRobot's
-``preprocess_observation`` turns them into policy inputs as for ``lerobot-eval``.
+No simulator knows the object poses on a real robot, so rewards come from a success classifier or
+from a person's label at the end of each trial (the paper's real-robot rewards), and the person is
+prompted for each external reset. Observations are mapped to the env's format (``agent_pos``,
+``environment_state``, ``pixels``), so the policy sees what it was trained on.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..envs.widowx_env import WidowXPickPlaceEnv
-from ..tasks import TaskRegistry, default_registry
-
-FORWARD, BACKWARD = "forward", "backward"
+from ..dataset_schema import FORWARD
+from ..practice import TrialEnv, TrialEnvError
 
 
-class TrialEnvError(RuntimeError):
-    """The world cannot run trials (a disconnected robot, a bad task)."""
-
-
-class TrialEnv(ABC):
-    """Reset-free trials in two directions with sparse 0/1 rewards."""
-
-    forward_task: str
-    backward_task: str
-    direction: str = FORWARD
-
-    @property
-    def task(self) -> str:
-        return self.forward_task if self.direction == FORWARD else self.backward_task
-
-    @abstractmethod
-    def task_description(self, direction: str | None = None) -> str: ...
-
-    def set_direction(self, direction: str) -> None:
-        if direction not in (FORWARD, BACKWARD):
-            raise ValueError(f"direction must be {FORWARD!r} or {BACKWARD!r}, got {direction!r}")
-        self.direction = direction
-
-    @abstractmethod
-    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
-        """The scene set up by a person for the current direction; returns the observation."""
-
-    @abstractmethod
-    def arm_reset(self) -> dict[str, Any]:
-        """Arm to neutral, gripper open, objects untouched; returns the observation."""
-
-    @abstractmethod
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
-        """Apply one action; the observation after it and the current direction's reward."""
-
-    def needs_external_reset(self) -> str | None:
-        """Why the scene cannot go on without a person (an object out of reach), or None."""
-        return None
-
-    def end_trial(self, rewards: list[float]) -> bool:
-        """Whether the trial succeeded (any step rewarded); a human-labelled source may override."""
-        return any(r > 0 for r in rewards)
-
-    def close(self) -> None:  # noqa: B027 - optional hook
-        """Release the world's resources (simulators, connections); nothing by default."""
-
-
-class SimTrialEnv(TrialEnv):
-    """The PyBullet WidowX scene: ``forward_task`` and its paired reverse share one scene."""
-
-    def __init__(
-        self,
-        forward_task: str,
-        obs_type: str = "state",
-        image_size: int = 48,
-        seed: int = 0,
-        registry: TaskRegistry | None = None,
-    ):
-        registry = registry or default_registry()
-        task = registry.get(forward_task)
-        if task.direction != FORWARD:
-            raise TrialEnvError(
-                f"{forward_task!r} is a backward task; give the forward task (here {task.reverse!r}): "
-                "fine-tuning learns it and its reverse together"
-            )
-        self.forward_task, self.backward_task = task.name, task.reverse
-        self.env = WidowXPickPlaceEnv(
-            task=self.forward_task, obs_type=obs_type, image_size=image_size, render_mode=None, registry=registry
-        )
-        self._seed = seed
-        self.env.reset(seed=seed)  # the first layout (the fine-tuning loop counts interventions itself)
-
-    def task_description(self, direction: str | None = None) -> str:
-        name = self.forward_task if (direction or self.direction) == FORWARD else self.backward_task
-        return self.env.registry.get(name).description
-
-    def set_direction(self, direction: str) -> None:
-        super().set_direction(direction)
-        self.env.set_task(self.task)
-
-    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
-        if seed is not None:
-            self.env.np_random, _ = _seeded(seed)
-        self.env.external_reset()
-        return self.env._observation()
-
-    def arm_reset(self) -> dict[str, Any]:
-        self.env.reset_arm()
-        return self.env._observation()
-
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
-        obs, reward, _, _, _ = self.env.step(action)
-        return obs, float(reward)
-
-    def needs_external_reset(self) -> str | None:
-        return self.env.needs_external_reset()
-
-    def close(self) -> None:
-        self.env.close()
-
-
-def _seeded(seed: int):
-    from gymnasium.utils import seeding
-
-    return seeding.np_random(seed)
-
-
-# ---- real robots ---------------------------------------------------------------------------------
 class RewardSource:
     """Rewards on a real robot, where no simulator knows the object poses (subclass one or both hooks)."""
 

@@ -1,8 +1,7 @@
 """``ariel-demo``: the scripted policy practising a task reset-free in the sim, saved as a GIF or MP4.
 
 The robot alternates between the forward task and its reverse (backward) task with only arm
-resets in between, switching direction on success, as ARIEL's online phase does; an external
-reset comes every ``--reset-every`` trials or when the scene needs one.
+resets in between, by the reset-free rule that collection and fine-tuning follow (``practice.py``).
 """
 
 from __future__ import annotations
@@ -15,9 +14,10 @@ import imageio.v3 as iio
 import numpy as np
 from tqdm import tqdm
 
-from ..envs.widowx_env import WidowXPickPlaceEnv
+from ..dataset_schema import FORWARD
+from ..practice import ResetFreeRule, SimTrialEnv
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
-from ..tasks import TaskError
+from ..tasks import TaskError, default_registry
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,31 +42,33 @@ def main(argv: list[str] | None = None) -> int:
         print("ariel-demo: error: --trials, --steps and --reset-every must be at least 1", file=sys.stderr)
         return 2
     try:
-        env = WidowXPickPlaceEnv(task=args.task, obs_type="state", render_size=args.size)
+        task = default_registry().get(args.task)
+        forward = task.name if task.direction == FORWARD else task.reverse
+        world = SimTrialEnv(forward, obs_type="state", seed=None, render_size=args.size)
     except (TaskError, ValueError) as e:
         print(f"ariel-demo: error: {e}", file=sys.stderr)
         return 2
+    env = world.env
     policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=args.noise), seed=args.seed)
+    rule = ResetFreeRule(args.reset_every)
     frames: list[np.ndarray] = []
-    env.reset(seed=args.seed)
     outcomes = []
+    direction = task.direction
     for trial in tqdm(range(args.trials), desc="trials", unit="trial"):
-        reason = env.needs_external_reset()
-        if trial > 0 and (trial % args.reset_every == 0 or reason):
-            tqdm.write(f"external reset before trial {trial}: {reason or f'every {args.reset_every} trials'}")
-            env.external_reset()
-        env.reset_arm()
+        _, reason = rule.start_trial(world, trial, direction, seed=args.seed if trial == 0 else None)
+        if reason and trial > 0:
+            tqdm.write(f"external reset before trial {trial}: {reason}")
         policy.reset()
-        success = False
         frames.append(env.render())
+
+        success = False
         for _ in range(args.steps):
-            _, reward, _, _, _ = env.step(policy())
+            _, reward = world.step(policy())
             frames.append(env.render())
             success = success or reward > 0
-        outcomes.append((env.task, success))
-        if success:
-            env.switch_direction()
-    env.close()
+        outcomes.append((world.task, success))
+        direction = rule.next_direction(direction, success)
+    world.close()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fps = env.metadata["render_fps"]
     if args.output.suffix == ".gif":

@@ -26,7 +26,7 @@ from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor, nn
 
 from ...dataset_schema import next_key
-from ...task_table import read_task_table
+from ...task_table import TaskTableError, read_task_table
 from ...errors import ArielError
 from . import awac_losses as L
 from .configuration_ariel import MC_RETURN, TASK_EMBEDDING, ARIELConfig, ARIELConfigError
@@ -386,9 +386,9 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
     tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
     if not config.tasks:
         config.tasks = tasks
-        try:
-            table = read_task_table(meta.root)
-        except FileNotFoundError:  # not collected by ariel-collect: directions unknown
+        try:  # meta/ariel_tasks.json, or the registry for registry tasks (LeRobot's edit tools drop the file)
+            table = read_task_table(meta.root, tasks)
+        except TaskTableError:  # some task neither in a table nor in the registry: directions unknown
             table = {}
         if table and all(t in table for t in tasks):
             config.task_directions = [table[t]["direction"] for t in tasks]
