@@ -59,7 +59,7 @@ def test_defaults_are_the_papers():
     cfg = ARIELConfig(device="cpu")
     assert (cfg.discount, cfg.beta, cfg.clip_score, cfg.tau) == (0.9666, 0.01, 0.5, 5e-3)
     assert (cfg.actor_lr, cfg.critic_lr, cfg.actor_weight_decay, cfg.alpha) == (3e-4, 3e-4, 1e-4, 0.0)
-    assert (cfg.batch_size_per_task, cfg.meta_batch_size) == (64, 8)
+    assert not hasattr(cfg, "batch_size_per_task")  # the online sampler's meta batch is buffer.META_BATCH_TASKS
     assert cfg.encoder == "cnn" and cfg.conv_channels == [16, 16, 16] and cfg.pool_sizes == [2, 2, 1]
     assert cfg.hidden_dims == [1024, 512, 256] and cfg.crop_pad == 4
     assert cfg.target_reduce == "mean" and cfg.use_robot_state and not cfg.mask_terminals

@@ -11,21 +11,19 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..dataset_schema import DONE, REWARD, next_key
-from ..policies.ariel.configuration_ariel import MC_RETURN, TASK_EMBEDDING
+from ..dataset_schema import ACTION, DONE, REWARD, TASK_EMBEDDING, next_key
 from ..replay import TransitionStore
 
-STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+META_BATCH_TASKS = 8  # prior batches: 8 tasks per batch, as the original code samples
 
 
 class OnlineBuffer:
     """Growable per-frame arrays: observations, action, reward, done, z and the direction."""
 
-    def __init__(self, shapes: dict[str, tuple[int, ...]], z_dim: int, capacity: int = 4096, discount: float = 0.9666):
+    def __init__(self, shapes: dict[str, tuple[int, ...]], z_dim: int, capacity: int = 4096):
         # shapes: observation keys (state, env state, camera keys) and "action" -> per-frame shape
         self.shapes = dict(shapes)
         self.z_dim = z_dim
-        self.discount = discount  # for each frame's Monte-Carlo return to the end of its trajectory
         self.size = 0
         self._arrays: dict[str, np.ndarray] = {}
         self._alloc(capacity)
@@ -37,7 +35,6 @@ class OnlineBuffer:
         new = {k: np.zeros((capacity, *s), dtype=dtype(k)) for k, s in self.shapes.items()}
         new[TASK_EMBEDDING] = np.zeros((capacity, self.z_dim), np.float32)
         new[REWARD] = np.zeros(capacity, np.float32)
-        new[MC_RETURN] = np.zeros(capacity, np.float32)
         new[DONE] = np.zeros(capacity, bool)
         new["has_next"] = np.zeros(capacity, bool)
         new["backward"] = np.zeros(capacity, bool)
@@ -74,7 +71,6 @@ class OnlineBuffer:
         for k in self.shapes:
             self._arrays[k][sl] = frames[k]
         self._arrays[REWARD][sl] = np.asarray(frames[REWARD]).reshape(n)
-        self._arrays[MC_RETURN][sl] = discounted_returns(self._arrays[REWARD][sl], self.discount)
         self._arrays[DONE][sl] = np.asarray(frames[DONE]).reshape(n)
         self._arrays[TASK_EMBEDDING][sl] = np.asarray(z, np.float32).reshape(1, self.z_dim)
         self._arrays["has_next"][sl] = np.r_[np.ones(n - 1, bool), False]
@@ -92,7 +88,7 @@ class OnlineBuffer:
         return self.gather(pool[rng.integers(0, len(pool), batch_size)])
 
     def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:
-        """The transitions starting at frames ``idx`` (from ``transition_indices``), with s' and returns."""
+        """The transitions starting at frames ``idx`` (from ``transition_indices``), with s'."""
         nxt = idx + 1
         out = {}
         for k in self.shapes:
@@ -102,31 +98,14 @@ class OnlineBuffer:
         out[TASK_EMBEDDING] = self._arrays[TASK_EMBEDDING][idx]
         out[REWARD] = self._arrays[REWARD][idx]
         out[DONE] = self._arrays[DONE][idx]
-        out[MC_RETURN] = self._arrays[MC_RETURN][idx]
         return out
-
-
-def discounted_returns(rewards: np.ndarray, discount: float) -> np.ndarray:
-    """G_t = sum_k discount^k r_(t+k) to the end of the trajectory (a lower bound of Q for rewards >= 0)."""
-    out = np.zeros(len(rewards), np.float32)
-    g = 0.0
-    for t in range(len(rewards) - 1, -1, -1):
-        g = float(rewards[t]) + discount * g
-        out[t] = g
-    return out
-
-
-def mc_returns(parts: list[dict[str, np.ndarray]]) -> torch.Tensor:
-    """The parts' Monte-Carlo returns side by side; 0 (no bound, targets are >= 0) where a part has none."""
-    return torch.from_numpy(
-        np.concatenate([p[MC_RETURN] if MC_RETURN in p else np.zeros(len(p[REWARD]), np.float32) for p in parts])
-    )
 
 
 def prior_sample(store: TransitionStore, batch_size: int, rng: np.random.Generator, z_dim: int,
                  task_columns: list[int]) -> dict[str, np.ndarray]:  # fmt: skip
     """Prior transitions with their one-hot task vector as z (the store's task i -> policy column)."""
-    out = store.sample_meta_batch(min(8, batch_size), max(1, batch_size // min(8, batch_size)), rng)
+    tasks = min(META_BATCH_TASKS, batch_size)
+    out = store.sample_meta_batch(tasks, max(1, batch_size // tasks), rng)
     idx = rng.permutation(len(out[REWARD]))[:batch_size]
     out = {k: v[idx] for k, v in out.items()}
     z = np.zeros((len(idx), z_dim), np.float32)

@@ -115,9 +115,9 @@ class TaskEmbeddingCEM:
         self.means = np.asarray(state["means"])
         self.covariances = np.asarray(state["covariances"])
 
-    def dominant_task(self) -> int:
-        """Index of the largest entry of the heaviest component's mean (which prior task it is closest to)."""
-        return int(np.argmax(self.means[int(np.argmax(self.weights))]))
+    def deployed(self) -> np.ndarray:
+        """The z a deployed controller uses: the mean of the heaviest component."""
+        return self.means[int(np.argmax(self.weights))].astype(np.float32)
 
 
 def _full_covariances(gmm) -> np.ndarray:

@@ -20,11 +20,13 @@ from ..online.config import FinetuneConfig
 def finetune(cfg: FinetuneConfig):
     from ..errors import ArielError
     from ..online.finetune import Finetuner
-    from ..online.trial_env import TrialEnvError
 
+    policy_path = parser.get_path_arg("policy")
+    if policy_path:
+        cfg.load_policy(policy_path, parser.get_cli_overrides("policy"))
     try:
         runner = Finetuner(cfg)
-    except (ArielError, TrialEnvError, FileExistsError) as e:
+    except (ArielError, FileExistsError) as e:
         sys.exit(f"ariel-finetune: {e}")
     runner.run()
     s = runner.summary()

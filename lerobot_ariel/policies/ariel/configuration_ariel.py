@@ -6,7 +6,6 @@ Defaults follow the paper. Where the authors' code differs, the code's choice is
 
 Batch: the paper samples 8 tasks x 64 transitions per update. ``lerobot-train`` samples frames uniformly,
 which matches that in expectation on task-balanced prior data; use ``--batch_size=512``.
-``batch_size_per_task`` and ``meta_batch_size`` are what the online phase's own sampler uses.
 """
 
 from __future__ import annotations
@@ -21,7 +20,6 @@ from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 from ...dataset_schema import TASK_EMBEDDING  # noqa: F401  (the policy reads z from this key)
 from ...errors import ArielError
 
-MC_RETURN = "mc_return"  # per-sample discounted return of the rest of an online trajectory (mc_* options)
 NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
@@ -86,26 +84,14 @@ class ARIELConfig(PreTrainedConfig):
     # clip_target clamps the Bellman target there. Not in the paper: without it the critics' overestimation
     # of the actor's out-of-data actions fed on itself on our scripted data (mean Q 16,599 after 5k updates).
     clip_target: bool = True
-    # Online fine-tuning: floor the Bellman target at the Monte-Carlo return of the online trajectory the
-    # sample came from (Monte Carlo augmented actor-critic, Wilcox et al. 2022). Not in the paper. With 0/1
-    # rewards the truncated return is a true lower bound of Q, and it credits the actions of successful
-    # trials directly; batches without returns (offline training, prior data) are unaffected.
-    mc_return_bound: bool = False
-    # Online fine-tuning: in the actor's advantage, value the data action at max(Q(s, a), its Monte-Carlo
-    # return), as self-imitation learning does (Oh et al. 2018). Not in the paper. Sparse 0/1 rewards give
-    # the critic almost no per-action signal, so AWAC's weights on online data are noise; the return of a
-    # trial that succeeded exceeds V(s) and so up-weights exactly the actions that led to the success.
-    mc_advantage: bool = False
     reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
     # The original does not clip. lerobot-train clips one joint norm over actor and critics, which
     # couples their updates: leave it at 0 unless you need it.
     grad_clip_norm: float = 0.0
-    batch_size_per_task: int = 64
-    meta_batch_size: int = 8
 
     # Where s' comes from: "delta" (LeRobot's delta indices: every observation key holds [s, s']) or
-    # "columns" (observation.next_* columns, ariel-collect --next-observations; state-only policies):
+    # "columns" (observation.next_* columns, ariel-collect --next_observations=true; state-only policies):
     # one dataset row per sample instead of three queries, ~8x faster loading on CPU.
     next_observations: str = "delta"
 

@@ -17,7 +17,6 @@ and every batch in ``forward`` (one non-finite value would make every weight NaN
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import torch
@@ -29,7 +28,7 @@ from ...dataset_schema import next_key
 from ...task_table import TaskTableError, read_task_table
 from ...errors import ArielError
 from . import awac_losses as L
-from .configuration_ariel import MC_RETURN, TASK_EMBEDDING, ARIELConfig, ARIELConfigError
+from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
 
 
@@ -98,7 +97,7 @@ class ARIELPolicy(PreTrainedPolicy):
         pass  # no action queue, no recurrent state
 
     @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], sample: bool | None = None, std_scale: float = 1.0) -> Tensor:
+    def select_action(self, batch: dict[str, Tensor], sample: bool | None = None) -> Tensor:
         """The actor's mean action (or a sample when ``sample`` / ``config.sample_actions``), (B, action_dim).
 
         No augmentation whatever the module's mode, which is left as the caller set it."""
@@ -110,12 +109,17 @@ class ARIELPolicy(PreTrainedPolicy):
         finally:
             self.train(was_training)
         if self.config.sample_actions if sample is None else sample:
-            return self.actor.sample(mean, log_std + math.log(std_scale))
+            return self.actor.sample(mean, log_std)
         return mean
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         return self.select_action(batch, **kwargs)[:, None]
+
+    def action_distribution(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """The actor's (mean, log_std) on a training batch's s, with gradients: for losses of a caller's own
+        (``experiments/imitation_probe.py`` fits the actor to chosen trajectories)."""
+        return self.actor(*self._inputs(batch, step=0))
 
     def forward(
         self, batch: dict[str, Tensor], reduction: str = "mean", anchor: nn.Module | None = None,
@@ -155,8 +159,6 @@ class ARIELPolicy(PreTrainedPolicy):
                 mask_terminals=cfg.mask_terminals,
                 value_range=cfg.value_range(),
             )
-            if cfg.mc_return_bound and MC_RETURN in batch:
-                target = torch.maximum(target, batch[MC_RETURN].reshape(-1).to(target))
 
         # Each critic encodes s once (one random crop) for both Q(s, a_data) and V(s) = Q(s, mu(s)).
         f1, f2 = self.q1.encode(image), self.q2.encode(image)
@@ -170,11 +172,7 @@ class ARIELPolicy(PreTrainedPolicy):
             mean_in = torch.cat([flat, mean.detach()], -1)
             v1 = self.q1.head(None if f1 is None else f1.detach(), mean_in).squeeze(-1)
             v2 = self.q2.head(None if f2 is None else f2.detach(), mean_in).squeeze(-1)
-            q1_data, q2_data = q1.detach(), q2.detach()
-            if cfg.mc_advantage and MC_RETURN in batch:
-                ret = batch[MC_RETURN].reshape(-1).to(q1_data)
-                q1_data, q2_data = torch.maximum(q1_data, ret), torch.maximum(q2_data, ret)
-            adv = L.advantage(q1_data, q2_data, v1, v2)
+            adv = L.advantage(q1.detach(), q2.detach(), v1, v2)
             weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
         log_prob = L.gaussian_log_prob(action, mean, log_std)
         policy_loss = L.policy_loss(log_prob, weights)
@@ -209,7 +207,7 @@ class ARIELPolicy(PreTrainedPolicy):
             if not ok:  # before the caller's backward pass and optimizer step: no update from it
                 raise ARIELConfigError(
                     f"the training batch's {key!r} holds NaN or inf; fix the data it came from "
-                    "(a dataset: `ariel-dataset validate --root DATASET` finds it)"
+                    "(a dataset: `ariel-dataset validate --dataset.root=DATASET` finds it)"
                 )
         info = dict(zip(names, values[: len(names)], strict=True))
         return critic_loss + policy_loss, info
@@ -219,7 +217,7 @@ class ARIELPolicy(PreTrainedPolicy):
 
         Images are left out: they come from uint8 frames and are the largest tensors by far."""
         keys = [k for k in trained_features(self.config) if isinstance(batch.get(k), Tensor)]
-        keys += [k for k in (MC_RETURN, TASK_EMBEDDING) if isinstance(batch.get(k), Tensor)]
+        keys += [k for k in (TASK_EMBEDDING,) if isinstance(batch.get(k), Tensor)]
         flags = [torch.isfinite(batch[k]).all() for k in keys]
         return keys, torch.stack(flags).float() if flags else torch.ones(0)
 
@@ -278,7 +276,7 @@ class ARIELPolicy(PreTrainedPolicy):
                 if nkey not in batch:
                     raise ARIELConfigError(
                         f"the batch has no {nkey!r}: policy.next_observations=columns needs data collected with "
-                        "ariel-collect --next-observations (or use --policy.next_observations=delta)"
+                        "ariel-collect --next_observations=true (or use --policy.next_observations=delta)"
                     )
                 x = batch[nkey]
             else:
@@ -354,7 +352,7 @@ def check_finite_stats(stats: dict | None, keys: list[str], where: str, root=Non
             if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
                 raise ARIELConfigError(
                     f"{where}: {key} holds NaN or inf (its {name!r} statistic is not finite); run "
-                    f"`ariel-dataset validate --root {root or 'DATASET'}` and fix the data before training"
+                    f"`ariel-dataset validate --dataset.root={root or 'DATASET'}` and fix the data before training"
                 )
 
 
@@ -381,7 +379,7 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
         if missing:
             raise ARIELConfigError(
                 f"dataset {meta.repo_id} has no {' or '.join(missing)}: policy.next_observations=columns needs "
-                "data collected with ariel-collect --next-observations (or use --policy.next_observations=delta)"
+                "data collected with ariel-collect --next_observations=true (or use --policy.next_observations=delta)"
             )
     tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
     if not config.tasks:
