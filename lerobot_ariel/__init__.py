@@ -6,7 +6,8 @@ Importing this package registers with LeRobot and gymnasium:
 - the policy type ``ariel`` (``--policy.type=ariel``).
 
 It also makes the package's own errors (:class:`lerobot_ariel.errors.ArielError`) print as one line when
-uncaught, in LeRobot's CLIs too; ``ARIEL_TRACEBACK=1`` keeps the traceback.
+uncaught, in LeRobot's CLIs too; ``ARIEL_TRACEBACK=1`` keeps the traceback. Known-harmless third-party noise
+is cut short (:mod:`lerobot_ariel.quiet`).
 """
 
 __version__ = "0.1.0"
@@ -14,6 +15,10 @@ __version__ = "0.1.0"
 from lerobot_ariel.errors import ArielError, install_excepthook  # noqa: E402,F401
 
 install_excepthook()
+
+from lerobot_ariel import quiet  # noqa: E402
+
+quiet.install()  # LeRobot's ~90-line torchcodec fallback warning as one line (see quiet.py)
 
 from lerobot_ariel import envs  # noqa: E402,F401  (registers the env)
 from lerobot_ariel.policies import ariel  # noqa: E402,F401  (registers the policy)

@@ -340,6 +340,9 @@ def _init_worker(queue, parent: int) -> None:
     global _progress_queue, _parent
     _progress_queue, _parent = queue, parent
     _die_with_parent(parent)
+    from .quiet import mute_decoder_fallback
+
+    mute_decoder_fallback()  # the parent's line is enough: not one more per worker
 
 
 def _worker(args) -> CollectionReport:
@@ -402,6 +405,11 @@ def _collect_parallel(cfg: CollectionConfig, workers: int, work: Path, bar) -> C
             _drain(queue, bar)
         for part in result.get():
             report.merge(part)
+        # Let the workers exit on their own: leaving the block terminates them (SIGTERM), and a worker killed so
+        # never unregisters the named semaphores it made (tqdm's lock), which the resource tracker then reports
+        # as leaked at shutdown. On an error the block still terminates them.
+        pool.close()
+        pool.join()
     _drain(queue, bar)
     queue.close()
     queue.join_thread()
@@ -465,7 +473,7 @@ def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionRepo
         if _collected_here(cfg):  # this very collection, complete (perhaps killed after its final rename)
             shutil.rmtree(work, ignore_errors=True)
             return _saved_report(cfg.root)
-        raise FileExistsError(f"{cfg.root} already exists; choose another --root or remove it yourself")
+        raise FileExistsError(f"{cfg.root} already exists; choose another --dataset.root or remove it yourself")
     work.mkdir(parents=True, exist_ok=True)
     lock = _lock(work, exclusive=True, wait_s=5.0)  # 5 s: the workers of a killed run take up to 0.2 s to stop
     fcntl.flock(lock, fcntl.LOCK_SH)  # ours now; shared with our workers
