@@ -1,7 +1,7 @@
 """d3rlpy's AWAC with the paper's CNN, timed per update; run by train_throughput.py in d3rlpy's own venv.
 
-Prints one JSON line. The encoder is the paper's architecture built through d3rlpy's custom encoder
-factory: the image (flattened into the observation vector with the task one-hot and robot state, so
+Prints one JSON line (``{"skipped": why}`` when d3rlpy is not installed here). The encoder is the
+paper's architecture built through d3rlpy's custom encoder factory: the image (flattened into the observation vector with the task one-hot and robot state, so
 that d3rlpy's standard transition batches carry it) goes through 3 conv 3x3/16 with max-pools 2, 2, 1,
 the vector part (and the action for a critic) joins at FC 1024-512-256; pad-4 random crop in training.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import time
 
 import numpy as np
@@ -54,16 +55,20 @@ class PaperCNN(nn.Module):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--image-size", type=int, default=48)
-    ap.add_argument("--extra-dim", type=int, default=32)  # task one-hot 16 + robot state 16
-    ap.add_argument("--batch-size", type=int, default=512)
+    ap.add_argument("--image_size", type=int, default=48)
+    ap.add_argument("--extra_dim", type=int, default=32)  # task one-hot 16 + robot state 16
+    ap.add_argument("--batch_size", type=int, default=512)
     ap.add_argument("--updates", type=int, default=10)
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
 
-    import d3rlpy
+    try:
+        import d3rlpy
+    except ImportError:
+        print(json.dumps({"skipped": f"d3rlpy is not installed in {sys.executable}'s environment"}))
+        return
     from d3rlpy.models.encoders import EncoderFactory, register_encoder_factory
     from d3rlpy.models.torch import Encoder, EncoderWithAction
 

@@ -1,8 +1,9 @@
 """Prior-data collection throughput: ``ariel-collect`` end to end beside LeRobot's bare writer.
 
-    python benchmarks/collect_benchmark.py --trajectories-per-task 64 [--workers 2]
+    python benchmarks/collect_benchmark.py --trajectories_per_task 64 [--workers 2]
 
-Runs ``ariel-collect`` (simulation, scripted policy and writing, all tasks, in parallel) and then,
+Runs ``ariel-collect``'s collection (``lerobot_ariel.collect.collect``: simulation, scripted policy and
+writing, the training tasks by default, in parallel) and then,
 in the same run, writes the same frames again with nothing but LeRobot's
 ``add_frame`` + ``save_episode`` (one process) as the reference rate of the dataset writer itself.
 """
@@ -73,32 +74,27 @@ def bare_writer_rate(src_root: Path, repo_id: str, max_episodes: int) -> tuple[i
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trajectories-per-task", type=int, default=64)
+    ap.add_argument("--tasks", default="train", help="forward tasks: a split (train, test, all) or task names")
+    ap.add_argument("--trajectories_per_task", type=int, default=64)
+    ap.add_argument("--steps", type=int, default=30, help="steps per trajectory (paper: 30)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--bare-episodes", type=int, default=400, help="episodes re-written by the bare writer")
+    ap.add_argument("--bare_episodes", type=int, default=400, help="episodes re-written by the bare writer")
     ap.add_argument("--root", type=Path, default=None, help="measure an existing ariel-collect dataset instead")
     args = ap.parse_args()
     import json
 
-    from lerobot_ariel.scripts.collect import main as collect_main
-
     tmp = None
     root = args.root
     if root is None:
+        from lerobot_ariel.collect import CollectionConfig, check_tasks, collect
+        from lerobot_ariel.scripts.cli_common import task_names
+        from lerobot_ariel.tasks import default_registry
+
         tmp = Path(tempfile.mkdtemp())
         root = tmp / "prior"
-        collect_main(
-            [
-                "--root",
-                str(root),
-                "--workers",
-                str(args.workers),
-                "--trajectories-per-task",
-                str(args.trajectories_per_task),
-                "--repo-id",
-                "local/bench",
-            ]
-        )
+        tasks = check_tasks(task_names(args.tasks, default_registry(), forward_only=True))
+        collect(CollectionConfig(repo_id="local/bench", root=root, tasks=tasks, steps=args.steps,
+                                 trajectories_per_task=args.trajectories_per_task, workers=args.workers))  # fmt: skip
     report = json.loads((root / "meta" / "ariel_collection.json").read_text())
     repo_id = report["config"]["repo_id"]
     n, rate = bare_writer_rate(root, repo_id, args.bare_episodes)

@@ -217,9 +217,9 @@ def check_collect(root: Path, reference: Path) -> list[str]:
 def run_collect(args, work: Path, rng: random.Random) -> dict:
     def cmd(root: Path) -> list[str]:
         return [
-            str(BIN / "ariel-collect"), "--root", str(root), "--tasks", args.tasks, "--trajectories-per-task",
-            str(args.trajectories), "--steps", str(args.steps), "--external-reset-every", str(args.external_reset_every),
-            "--workers", str(args.workers), "--no-images", "--repo-id", "local/kill_harness",
+            str(BIN / "ariel-collect"), f"--dataset.root={root}", "--dataset.repo_id=local/kill_harness",
+            f"--tasks={args.tasks}", f"--trajectories_per_task={args.trajectories}", f"--steps={args.steps}",
+            f"--external_reset_every={args.external_reset_every}", f"--workers={args.workers}", "--with_images=false",
         ]  # fmt: skip
 
     ref_root = work / "reference"
@@ -329,10 +329,10 @@ def main(argv=None) -> int:
     ap.add_argument("--task", default="duck_in_box")
     ap.add_argument("--trials", type=int, default=60)
     ap.add_argument("--warmup", type=int, default=10)
-    ap.add_argument("--eval-every", type=int, default=20)
-    ap.add_argument("--eval-episodes", type=int, default=2)
-    ap.add_argument("--flush-every", type=int, default=4)
-    ap.add_argument("--external-reset-every", type=int, default=10)
+    ap.add_argument("--eval_every", type=int, default=20)
+    ap.add_argument("--eval_episodes", type=int, default=2)
+    ap.add_argument("--flush_every", type=int, default=4)
+    ap.add_argument("--external_reset_every", type=int, default=10)
     ap.add_argument("--tasks", default="cube_in_box,duck_in_bowl", help="collect: forward tasks")
     ap.add_argument("--trajectories", type=int, default=40, help="collect: per task")
     ap.add_argument("--steps", type=int, default=20, help="collect: per trajectory")

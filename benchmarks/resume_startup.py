@@ -1,8 +1,8 @@
 """How long a resumed ``ariel-finetune`` takes from process start to its first new trial, and where it goes.
 
-    python benchmarks/resume_startup.py --policy PATH --prior ROOT [--trials-before 40 --repeats 5]
+    python benchmarks/resume_startup.py --policy PATH --prior ROOT [--trials_before 40 --repeats 5]
 
-Runs fine-tuning (the README quickstart's settings) until the loop state passes ``--trials-before`` trials,
+Runs ``ariel-finetune`` (the README quickstart's settings) until the loop state passes ``--trials_before`` trials,
 kills it, then resumes it ``--repeats`` times, each time measuring from ``Popen`` to the line the run
 prints just before its first new trial ("resumed at trial N"), and killing it there. Beside it, in the
 same run, the floor no resume can go below: the time to start Python and import ``lerobot_ariel.online
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -28,9 +29,9 @@ BIN = Path(sys.executable).parent
 def _command(args, out: Path) -> list[str]:
     return [
         str(BIN / "ariel-finetune"), f"--policy.path={args.policy}", "--env.type=ariel_widowx",
-        f"--env.task={args.task}", f"--prior.root={args.prior}", f"--output_dir={out}", "--total_trials=160",
-        "--external_reset_every=40", "--warmup_trajectories=20", "--eval_every=40", "--eval_episodes=10",
-        "--resume=true",
+        f"--env.task={args.task}", f"--prior.root={args.prior}", f"--output_dir={out}",
+        f"--total_trials={max(160, args.trials_before + 1)}", "--external_reset_every=40", "--warmup_trajectories=20",
+        "--eval_every=40", f"--eval_episodes={args.eval_episodes}", "--resume=true",
     ]  # fmt: skip
 
 
@@ -52,14 +53,22 @@ def _until(cmd: list[str], done, timeout: float = 1800) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", type=Path, required=True)
-    ap.add_argument("--prior", type=Path, required=True)
+    ap.add_argument("--policy", type=Path, required=True, help="an offline ariel pretrained_model directory")
+    ap.add_argument("--prior", type=Path, required=True, help="the prior LeRobotDataset it was trained on")
     ap.add_argument("--task", default="duck_in_box")
-    ap.add_argument("--trials-before", type=int, default=40)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--trials_before", type=int, default=40, help="trials the first run does before it is killed")
+    ap.add_argument("--repeats", type=int, default=5, help="resumes (and import-floor measurements)")
+    ap.add_argument("--eval_episodes", type=int, default=10, help="per direction, every 40 trials (the quickstart's)")
+    ap.add_argument("--profile", action="store_true", help="also print a cProfile of one resume")
     args = ap.parse_args(argv)
     out = Path(tempfile.mkdtemp(prefix="ariel-resume-")) / "run"
+    try:
+        return _measure(args, out)
+    finally:
+        shutil.rmtree(out.parent, ignore_errors=True)
+
+
+def _measure(args: argparse.Namespace, out: Path) -> int:
     cmd = _command(args, out)
 
     def past(line: str) -> bool:
@@ -83,7 +92,8 @@ def main(argv=None) -> int:
         subprocess.run([sys.executable, "-c", "import lerobot_ariel.online.finetune"], check=True, env=env)
         imports.append(time.monotonic() - t)
     print(f"| process start -> first new trial of a resume | median {statistics.median(resumes):.2f} s "
-          f"(min {min(resumes):.2f}, max {max(resumes):.2f}, {len(resumes)} resumes at trial >= {args.trials_before}) |")
+          f"(min {min(resumes):.2f}, max {max(resumes):.2f}, {len(resumes)} resumes at trial >= "
+          f"{args.trials_before}) |")
     print(f"| process start -> imports done (the floor) | median {statistics.median(imports):.2f} s "
           f"(min {min(imports):.2f}, max {max(imports):.2f}) |")  # fmt: skip
     if args.profile:

@@ -6,7 +6,7 @@ data (the run's start), "after" the run's final policy with its final mixtures. 
 policy as it is deployed: every episode with the one z that final/pretrained_model maps the target's task
 string to (the heaviest mixture component's mean), which is what lerobot-eval runs.
 
-    python benchmarks/finetune_before_after.py --run /tmp/ft_lego --episodes 50
+    python experiments/finetune_before_after.py --run /tmp/ft_lego --episodes 50
 """
 
 from __future__ import annotations
@@ -23,20 +23,26 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 def evaluate(
     run: Path, policy_dir: Path, cem_state: dict | None, episodes: int, seed: int, deployed: bool = False
 ) -> dict:
-    from lerobot.configs.policies import PreTrainedConfig
+    """The run's own episodic evaluation (``Finetuner.evaluate``) of ``policy_dir`` with the run's settings:
+    mixtures fitted on the prior data (``cem_state`` None) or loaded, optionally collapsed on the deployed z."""
+    from dataclasses import fields
 
-    from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
+    from lerobot_ariel.online.cem import CEMSettings
     from lerobot_ariel.online.config import DatasetSpec, FinetuneConfig
     from lerobot_ariel.online.finetune import Finetuner
 
     saved = json.loads((run / "finetune_config.json").read_text())
-    prior = saved.get("prior", {}).get("root")
+    prior, demos = saved.get("prior") or {}, saved.get("demos") or {}
+    known = {f.name for f in fields(CEMSettings)}  # a run's saved settings, less any this version lacks
+    cem = CEMSettings(**{k: v for k, v in (saved.get("cem") or {}).items() if k in known})
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = FinetuneConfig(env=ArielWidowXEnvConfig(task=saved["env"]["task"]), output_dir=Path(tmp) / "eval",
-                             prior=DatasetSpec(root=Path(prior) if prior else None), eval_episodes=episodes,
-                             trajectory_length=saved["trajectory_length"], seed=seed)  # fmt: skip
-        cfg.policy = PreTrainedConfig.from_pretrained(policy_dir)
-        cfg.policy.pretrained_path = policy_dir
+        cfg = FinetuneConfig.build(
+            policy_dir, saved["env"]["task"], Path(tmp) / "eval", prior_root=prior.get("root"),
+            demos=DatasetSpec(repo_id=demos.get("repo_id"), root=Path(demos["root"]) if demos.get("root") else None),
+            cem=cem, cem_init=saved.get("cem_init", "prior"), trajectory_length=saved["trajectory_length"],
+            eval_episodes=episodes, seed=seed,
+        )  # fmt: skip
+        cfg.prior.repo_id = prior.get("repo_id")
         ft = Finetuner(cfg)
         if cem_state is not None:
             for d, q in ft.cem.items():
@@ -44,7 +50,11 @@ def evaluate(
         if deployed:
             for d, q in ft.cem.items():
                 q.fit_point(ft.deployed_z(d))
-        return ft.evaluate()
+        result = ft.evaluate()
+        ft.env.close()
+        if ft.eval_env is not None:
+            ft.eval_env.close()
+        return result
 
 
 def main():

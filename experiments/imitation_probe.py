@@ -16,9 +16,14 @@ A controlled probe of the online phase's actor update, without CEM, the critic o
 
 If none of these lifts the train-state success, no advantage weighting of the online data will: the
 weights can at best pick the successful actions, which is what the probe hands the actor directly.
+``--bc_control`` adds a control row: the actor fitted to every white-noise trial, successful or not.
 
-    python benchmarks/imitation_probe.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
-        --prior /tmp/prior_wp --task lego_in_pot --z-task "put the teddy bear in the tray"
+The set-up is ariel-finetune's (``FinetuneConfig.build`` + ``Finetuner``: the policy, its processors, the
+sim, ``act``); trials are ``practice.rollout``, success rates ``practice.evaluate`` (start layout ``s`` is
+the external reset seeded with ``s``).
+
+    python experiments/imitation_probe.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
+        --prior /tmp/prior_wp --task lego_in_pot --z_task "put the teddy bear in the tray"
 """
 
 from __future__ import annotations
@@ -35,58 +40,70 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+TRAIN_SEEDS, TEST_SEEDS = 5_000, 7_000  # first start layout of each set
+
 
 def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policy", type=Path, required=True, help="an offline ariel pretrained_model directory")
     p.add_argument("--prior", type=Path, required=True, help="the prior LeRobotDataset it was trained on")
     p.add_argument("--task", default="lego_in_pot", help="the new forward task")
-    p.add_argument("--z-task", required=True, help="task description whose one-hot vector is the policy's z")
-    p.add_argument("--train-states", type=int, default=30)
-    p.add_argument("--test-states", type=int, default=40)
+    p.add_argument("--z_task", required=True, help="task description whose one-hot vector is the policy's z")
+    p.add_argument("--train_states", type=int, default=30)
+    p.add_argument("--test_states", type=int, default=40)
     p.add_argument("--samples", type=int, default=8, help="exploratory trials per train state")
-    p.add_argument("--param-noise", type=float, default=0.1, help="weight noise, relative to each tensor's std")
+    p.add_argument("--param_noise", type=float, default=0.1, help="weight noise, relative to each tensor's std")
     p.add_argument("--steps", type=int, default=2000, help="actor updates per imitation run")
     p.add_argument("--lr", type=float, default=1e-4)
     p.add_argument("--anchor", type=float, default=1.0, help="weight of the pull to the offline actor's mean")
-    p.add_argument("--batch-size", type=int, default=128)
+    p.add_argument("--batch_size", type=int, default=128)
+    p.add_argument("--trajectory_length", type=int, default=40, help="steps per trial (ariel-finetune's M)")
+    p.add_argument("--bc_control", action="store_true", help="also imitate every white-noise trial (a control)")
     p.add_argument("--seed", type=int, default=0)
     return p.parse_args()
 
 
 class Probe:
     def __init__(self, args: argparse.Namespace):
-        from lerobot.configs.policies import PreTrainedConfig
-
-        from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
-        from lerobot_ariel.online.config import DatasetSpec, FinetuneConfig
+        from lerobot_ariel.online.config import FinetuneConfig
         from lerobot_ariel.online.finetune import Finetuner
 
         self.args = args
         self._tmp = tempfile.TemporaryDirectory()
-        pc = PreTrainedConfig.from_pretrained(args.policy)
-        pc.pretrained_path = args.policy
-        cfg = FinetuneConfig(env=ArielWidowXEnvConfig(task=args.task), policy=pc, eval_episodes=0,
-                             output_dir=Path(self._tmp.name) / "probe", prior=DatasetSpec(root=args.prior),
-                             seed=args.seed)  # fmt: skip
+        cfg = FinetuneConfig.build(args.policy, args.task, Path(self._tmp.name) / "probe", prior_root=args.prior,
+                                   eval_episodes=0, trajectory_length=args.trajectory_length,
+                                   seed=args.seed)  # fmt: skip
         self.ft = Finetuner(cfg)
-        matches = [i for i, t in enumerate(self.ft.tasks) if t == args.z_task]
-        if not matches:
-            raise SystemExit(f"--z-task {args.z_task!r} is not one of the policy's tasks: {self.ft.tasks}")
-        self.z = np.eye(self.ft.z_dim, dtype=np.float32)[matches[0]]
-        self.offline_actor = copy.deepcopy(self.ft.policy.actor).eval()
+        if args.z_task not in self.ft.tasks:
+            raise SystemExit(f"--z_task {args.z_task!r} is not one of the policy's tasks: {self.ft.tasks}")
+        self.z = np.eye(self.ft.z_dim, dtype=np.float32)[self.ft.tasks.index(args.z_task)]
+        self.offline = copy.deepcopy(self.ft.policy).eval().requires_grad_(False)
         self.offline_state = copy.deepcopy(self.ft.policy.state_dict())
-        self.columns = pc.next_observations == "columns"
+        self.columns = self.ft.policy.config.next_observations == "columns"
+
+    def act(self, explore: bool):
+        return lambda obs: self.ft.act(obs, self.z, explore)
 
     def trial(self, seed: int, explore: bool) -> tuple[dict, bool]:
-        env = self.ft.env
-        obs = env.external_reset(seed=seed)
-        frames, rewards = self.ft.rollout(env, obs, self.z, explore=explore)
-        return frames, bool(env.end_trial(rewards))
+        """One trial from start layout ``seed``: (its frames, success)."""
+        from lerobot_ariel.dataset_schema import FORWARD
+        from lerobot_ariel.practice import rollout
 
-    def success(self, seeds: list[int]) -> float:
+        env = self.ft.env
+        env.set_direction(FORWARD)
+        obs = env.external_reset(seed=seed)
+        frames, _, success = rollout(env, self.act(explore), obs, self.ft.cfg.trajectory_length, self.ft.obs_keys)
+        return frames, bool(success)
+
+    def success(self, first_seed: int, n: int) -> float:
+        """The mean policy's success from start layouts ``first_seed`` .. ``first_seed + n - 1``."""
+        from lerobot_ariel.dataset_schema import FORWARD
+        from lerobot_ariel.practice import evaluate
+
         self.ft.policy.eval()
-        return float(np.mean([self.trial(s, explore=False)[1] for s in seeds]))
+        result = evaluate(self.ft.env, lambda d: self.act(explore=False), n, self.ft.cfg.trajectory_length,
+                          (FORWARD,), first_seed=first_seed)  # fmt: skip
+        return result[f"{FORWARD}_success"]
 
     def buffer(self, n_frames: int):
         from lerobot_ariel.online.buffer import OnlineBuffer
@@ -95,18 +112,19 @@ class Probe:
 
     def explore(self, seeds: list[int], mode: str) -> tuple[list[tuple[int, dict]], list[dict]]:
         """(start state, frames) of the successful trials, and the frames of every trial."""
-        actor, gen = self.ft.policy.actor, torch.Generator().manual_seed(self.args.seed)
+        actor, offline = self.ft.policy.actor, self.offline.actor
+        gen = torch.Generator().manual_seed(self.args.seed)
         wins, visited = [], []
         self.ft.policy.eval()
         for s in seeds:
             for _ in range(self.args.samples):
                 if mode == "param":
                     with torch.no_grad():
-                        for p, p0 in zip(actor.parameters(), self.offline_actor.parameters(), strict=True):
+                        for p, p0 in zip(actor.parameters(), offline.parameters(), strict=True):
                             scale = p0.std() if p0.numel() > 1 else 1.0
                             p.copy_(p0 + self.args.param_noise * scale * torch.randn(p.shape, generator=gen))
                 frames, ok = self.trial(s, explore=mode == "white")
-                actor.load_state_dict(self.offline_actor.state_dict())
+                actor.load_state_dict(offline.state_dict())
                 visited.append(frames)
                 if ok:
                     wins.append((s, frames))
@@ -127,19 +145,19 @@ class Probe:
         p = np.repeat(np.asarray(weights, np.float64), T)[pool]
         rng = np.random.default_rng(a.seed)
         opt = torch.optim.Adam(pol.actor.parameters(), lr=a.lr)
+
+        def batch(part):
+            return self.ft.pre(to_policy_batch([part], self.ft.obs_keys, next_columns=self.columns))
+
         pol.train()
         for _ in range(a.steps):
-            part = wins.gather(pool[rng.choice(len(pool), a.batch_size, p=p / p.sum())])
-            batch = self.ft.pre(to_policy_batch([part], self.ft.obs_keys, next_columns=self.columns))
-            mean, log_std = pol.actor(*pol._inputs(batch, step=0))
-            loss = -gaussian_log_prob(batch["action"], mean, log_std).mean()
+            b = batch(wins.gather(pool[rng.choice(len(pool), a.batch_size, p=p / p.sum())]))
+            mean, log_std = pol.action_distribution(b)
+            loss = -gaussian_log_prob(b["action"], mean, log_std).mean()
             if a.anchor:
-                other = self.ft.pre(to_policy_batch([seen.sample(a.batch_size, rng)], self.ft.obs_keys,
-                                                    next_columns=self.columns))  # fmt: skip
-                inputs = pol._inputs(other, step=0)
-                mean2, log_std2 = pol.actor(*inputs)
-                with torch.no_grad():
-                    target, _ = self.offline_actor(*inputs)
+                other = batch(seen.sample(a.batch_size, rng))
+                mean2, log_std2 = pol.action_distribution(other)
+                target, _ = self.offline.action_distribution(other)
                 loss = loss - a.anchor * gaussian_log_prob(target, mean2, log_std2).mean()
             opt.zero_grad()
             loss.backward()
@@ -148,14 +166,15 @@ class Probe:
 
 def main() -> None:
     args = parse_args()
+    import datasets
+
+    datasets.disable_progress_bars()
     start = time.perf_counter()
     probe = Probe(args)
-    train = list(range(5_000, 5_000 + args.train_states))
-    test = list(range(7_000, 7_000 + args.test_states))
-    probe.ft.policy.eval()
-    base = {s: probe.trial(s, explore=False)[1] for s in train}
+    train = list(range(TRAIN_SEEDS, TRAIN_SEEDS + args.train_states))
+    base = {s: probe.success(s, 1) > 0 for s in train}
     hard = [s for s, ok in base.items() if not ok]
-    base_test = probe.success(test)
+    base_test = probe.success(TEST_SEEDS, args.test_states)
     print(f"offline mean policy: train states {np.mean(list(base.values())):.2f}, test states {base_test:.2f}; "
           f"{len(hard)} hard train states", flush=True)  # fmt: skip
 
@@ -180,14 +199,18 @@ def main() -> None:
         "parameter-noise successes": (
             [f for _, f in explored["param"][0]], [1.0] * len(explored["param"][0]), explored["param"][1]),
     }  # fmt: skip
+    if args.bc_control:
+        sources["every white-noise trial (control)"] = (visited, [1.0] * len(visited), visited)
     results = []
     for name, (trajs, weights, seen) in sources.items():
         if not trajs:
             results.append((name, 0, float("nan"), float("nan")))
             continue
         probe.imitate(trajs, weights, seen)
-        results.append((name, len(trajs), probe.success(train), probe.success(test)))
+        results.append((name, len(trajs), probe.success(TRAIN_SEEDS, len(train)),
+                        probe.success(TEST_SEEDS, args.test_states)))  # fmt: skip
         print(f"imitation of {name}: train {results[-1][2]:.2f}, test {results[-1][3]:.2f}", flush=True)
+    probe.ft.env.close()
 
     print()
     print(f"| exploration | successful trials | from the {len(hard)} hard train states |")

@@ -1,12 +1,15 @@
 """Does the ariel policy learn offline? Collect mediocre scripted data, train with lerobot-train, evaluate
-every training task with lerobot-eval, and compare per task with the data's own success rate.
+every task of the data with lerobot-eval, and compare per task with the data's own success rate.
 
-    python benchmarks/offline_learning.py --data /tmp/prior_state --out /tmp/offline_state \\
-        --collect "--no-images --noise 0.3 --trajectories-per-task 200" --episodes 20
+    python experiments/offline_learning.py --data /tmp/prior_wp --out /tmp/offline_wp --episodes 20 \\
+        --collect "--with_images=false --align_yaw=false --next_observations=true --wrong_place_prob=0.5 \\
+                   --trajectories_per_task=150"
 
-All three stages are the stock CLIs (ariel-collect, lerobot-train with a recipe from configs/recipes,
-lerobot-eval --env.task=train); their wall times are printed with the table. Evaluation episodes are as
-long as the collected trajectories, so the two success rates are over the same horizon.
+All three stages are the stock CLIs (ariel-collect with ``--collect``'s flags when ``--data`` does not exist
+yet, lerobot-train with a recipe from configs/recipes, lerobot-eval on the data's tasks); their wall times are
+printed with the table. Evaluation episodes are as long as the collected trajectories, so the two success
+rates are over the same horizon. The state recipe reads s' from ``observation.next_*`` columns: collect with
+``--next_observations=true`` (or pass ``--train_args=--policy.next_observations=delta``).
 """
 
 from __future__ import annotations
@@ -43,9 +46,9 @@ def main() -> None:
     ap.add_argument("--collect", help="ariel-collect flags; collect into --data when it does not exist")
     ap.add_argument("--out", type=Path, required=True, help="training output dir (must not exist)")
     ap.add_argument("--recipe", type=Path, default=RECIPES / "offline_state_cpu.json")
-    ap.add_argument("--train-args", default="", help="extra lerobot-train flags, e.g. '--steps=3000'")
+    ap.add_argument("--train_args", default="", help="extra lerobot-train flags, e.g. '--steps=3000'")
     ap.add_argument("--episodes", type=int, default=20, help="evaluation episodes per task")
-    ap.add_argument("--obs-type", default="state", help="--env.obs_type for lerobot-eval")
+    ap.add_argument("--obs_type", default="state", help="--env.obs_type for lerobot-eval")
     args = ap.parse_args()
     args.out.mkdir(parents=True)
     times = {}
@@ -54,22 +57,23 @@ def main() -> None:
         if not args.collect:
             raise SystemExit(f"{args.data} does not exist: pass --collect '<ariel-collect flags>'")
         times["collect"] = _run(
-            "ariel-collect", "--root", str(args.data), "--repo-id", "local/prior", *shlex.split(args.collect),
-            log=args.out / "collect.log",
+            "ariel-collect", f"--dataset.root={args.data}", "--dataset.repo_id=local/prior",
+            *shlex.split(args.collect), log=args.out / "collect.log",
         )  # fmt: skip
     collection = json.loads((args.data / "meta" / "ariel_collection.json").read_text())
-    steps = collection["config"]["steps"]
+    steps, repo_id = collection["config"]["steps"], collection["config"]["repo_id"]
+    tasks = list(collection["per_task"])  # every task of the data (a full collection: --env.task=train)
 
     train_dir = args.out / "train"
     times["train"] = _run(
-        "lerobot-train", f"--config_path={args.recipe}", "--dataset.repo_id=local/prior",
+        "lerobot-train", f"--config_path={args.recipe}", f"--dataset.repo_id={repo_id}",
         f"--dataset.root={args.data}", f"--output_dir={train_dir}", *shlex.split(args.train_args),
         log=args.out / "train.log",
     )  # fmt: skip
     model = train_dir / "checkpoints" / "last" / "pretrained_model"
     eval_dir = args.out / "eval"
     times["eval"] = _run(
-        "lerobot-eval", f"--policy.path={model}", "--env.type=ariel_widowx", "--env.task=train",
+        "lerobot-eval", f"--policy.path={model}", "--env.type=ariel_widowx", f"--env.task={','.join(tasks)}",
         f"--env.obs_type={args.obs_type}", f"--env.episode_length={steps}", f"--eval.n_episodes={args.episodes}",
         f"--eval.batch_size={min(args.episodes, 10)}", f"--output_dir={eval_dir}", "--seed=1000",
         log=args.out / "eval.log",

@@ -6,7 +6,7 @@ whichever prior skills already transfer. This runs the offline policy with each 
 layouts for every vector) and with the initial mixtures, so an online run's final success can be compared
 with the best prior skill chosen in hindsight, not only with the mixture it starts from.
 
-    python benchmarks/prior_skills_on_target.py --policy outputs/ariel_state/checkpoints/last/pretrained_model \
+    python experiments/prior_skills_on_target.py --policy outputs/ariel_state/checkpoints/last/pretrained_model \
         --prior data/prior_state --task lego_in_pot --episodes 40
 """
 
@@ -36,49 +36,44 @@ def main():
         help="which prior task vectors to run (by the direction of their prior task)",
     )
     ap.add_argument("--seed", type=int, default=123, help="the mixture rows' z draws")
+    ap.add_argument("--trajectory_length", type=int, default=40, help="steps per episode (ariel-finetune's M)")
     args = ap.parse_args()
     import datasets
     import numpy as np
-    from lerobot.configs.policies import PreTrainedConfig
 
     import lerobot_ariel  # noqa: F401
-    from lerobot_ariel.envs.configuration_ariel_widowx import ArielWidowXEnvConfig
-    from lerobot_ariel.online.config import DatasetSpec, FinetuneConfig
+    from lerobot_ariel.online.config import FinetuneConfig
     from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.practice import evaluate
 
     datasets.disable_progress_bars()
-    directions = [d.strip() for d in args.directions.split(",") if d.strip()]
+    directions = tuple(d.strip() for d in args.directions.split(",") if d.strip())
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = FinetuneConfig(
-            env=ArielWidowXEnvConfig(task=args.task),
-            output_dir=Path(tmp) / "eval",
-            prior=DatasetSpec(root=args.prior),
-            eval_episodes=args.episodes,
-            seed=args.seed,
-        )
-        cfg.policy = PreTrainedConfig.from_pretrained(args.policy)
-        cfg.policy.pretrained_path = args.policy
+        cfg = FinetuneConfig.build(args.policy, args.task, Path(tmp) / "eval", prior_root=args.prior,
+                                   eval_episodes=args.episodes, trajectory_length=args.trajectory_length,
+                                   seed=args.seed)  # fmt: skip
         ft = Finetuner(cfg)
-        initial = {d: q.state_dict() for d, q in ft.cem.items()}
+        ft.policy.eval()
 
-        def run(z: np.ndarray | None) -> dict:
-            for d, q in ft.cem.items():
-                if z is None:
-                    q.load_state_dict(initial[d])
-                else:
-                    q.fit_point(z)
-            result = ft.evaluate(tuple(directions))
+        def fixed(z: np.ndarray) -> dict:
+            """Every episode of both directions with the task vector ``z``, mean action (the same layouts)."""
+            with ft.actors.acting():
+                result = evaluate(ft.eval_env, lambda d: (lambda obs: ft.act(obs, z, explore=False)), args.episodes,
+                                  cfg.trajectory_length, directions)  # fmt: skip
             return {d: result[f"{d}_success"] for d in directions}
 
-        rows = [("the initial mixtures (ariel-finetune's start)", run(None))]
+        initial = ft.evaluate(directions)  # z drawn per episode from the initial mixtures, as the run evaluates
+        rows = [("the initial mixtures (ariel-finetune's start)", {d: initial[f"{d}_success"] for d in directions})]
         eye = np.eye(ft.z_dim, dtype=np.float32)
         kinds = list(ft.policy.config.task_directions) or [None] * len(ft.tasks)
         for i, task in enumerate(ft.tasks):
             if args.vectors != "all" and kinds[i] not in (None, args.vectors):
                 continue
-            rows.append((task, run(eye[i])))
+            rows.append((task, fixed(eye[i])))
             print(f"  {task}: " + ", ".join(f"{d} {s:.2f}" for d, s in rows[-1][1].items()), flush=True)
+        ft.env.close()
+        ft.eval_env.close()
     minutes = (time.perf_counter() - start) / 60
     print(
         f"\n{platform.machine()}, {os.cpu_count()} CPUs; {args.policy}; target {args.task}; "
@@ -88,7 +83,7 @@ def main():
     print("|---|" + "---:|" * len(directions))
     for name, res in rows:
         print(f"| {name} | " + " | ".join(f"{res[d]:.2f}" for d in directions) + " |")
-    for d in directions:
+    for d in directions if len(rows) > 1 else ():
         best = max(rows[1:], key=lambda r: r[1][d])
         print(f"best prior task vector, {d}: {best[0]} ({best[1][d]:.2f})")
 

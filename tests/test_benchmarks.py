@@ -1,0 +1,88 @@
+"""Every speed benchmark in benchmarks/ run for real at toy scale (a subprocess, offline, temporary folders),
+checking that its figures print. The crash-safety harness (benchmarks/kill_harness.py) has its own toy-scale
+runs in tests/test_kill_harness.py. Peers that need other environments (panda-gym, d3rlpy) are skipped by the
+scripts themselves when they are not installed; these tests check that they say so and go on."""
+
+import importlib.util
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _script(name: str, *args, timeout: int = 300) -> str:
+    res = subprocess.run([sys.executable, str(BENCHMARKS / name), *map(str, args)], capture_output=True, text=True,
+                         timeout=timeout)  # fmt: skip
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return res.stdout
+
+
+def _installed(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def test_env_benchmark_prints_steps_per_second_and_reset_times(tmp_path):
+    out = _script("env_benchmark.py", "--steps", 40, "--resets", 3, "--json", tmp_path / "env.json")
+    for figure in ("steps/s, 48x48 image + state, scripted actions", "steps/s, state only, random actions",
+                   "arm-only reset, ms", "full reset, ms"):  # fmt: skip
+        assert re.search(re.escape(figure) + r"\s+\d+\.\d", out), out
+    rows = json.loads((tmp_path / "env.json").read_text())
+    assert rows["ariel_widowx"]["full reset, ms"] > 0
+    if _installed("panda_gym"):
+        assert "PandaPickAndPlace-v3" in rows
+    else:
+        assert "panda-gym not installed" in out and "PandaPickAndPlace-v3" not in rows
+
+
+def test_collect_benchmark_prints_both_writers_rates():
+    out = _script("collect_benchmark.py", "--tasks", "duck_in_bowl", "--trajectories_per_task", 2, "--steps", 5,
+                  "--workers", 1, "--bare_episodes", 2)  # fmt: skip
+    assert re.search(r"ariel-collect end to end: 20 frames in \d+ s = \d+ frames/s \(1 workers\)", out), out
+    assert re.search(r"LeRobot bare add_frame \+ save_episode, same frames, 1 process: 10 frames at \d+ frames/s", out)
+
+
+def test_replay_benchmark_prints_memory_per_transition(offline):
+    prior, _ = offline
+    out = _script("replay_benchmark.py", "--root", prior)
+    assert re.search(r"48 frames loaded in [\d.]+ s", out), out
+    assert re.search(r"\d+ bytes per transition -> 1M transitions", out) and "meta batch 8 x 64" in out
+
+
+def test_train_throughput_times_the_cnn_and_the_state_recipes_mlp():
+    # the d3rlpy helper runs in this venv, which has no d3rlpy: the comparison is skipped, the rest timed
+    out = _script("train_throughput.py", "--batch_size", 8, "--updates", 1, "--warmup", 0, "--rounds", 1,
+                  "--d3rlpy_python", sys.executable)  # fmt: skip
+    assert re.search(r"\| lerobot-ariel, paper CNN \| 9,179,568 \| [\d.]+ \| \d+ \|", out), out
+    # the state recipe's MLP (configs/recipes/offline_state_cpu.json: 512x3) on robot + environment state
+    assert re.search(r"\| lerobot-ariel, state MLP 512-512-512 \| 1,681,424 \| [\d.]+ \| \d+ \|", out), out
+    if _installed("d3rlpy"):
+        assert "d3rlpy" in out and "lerobot-ariel / d3rlpy (CNN)" in out
+    else:
+        assert "d3rlpy comparison skipped: d3rlpy is not installed" in out
+
+
+def test_d3rlpy_helper_runs_or_says_d3rlpy_is_missing():
+    out = _script("_d3rlpy_awac.py", "--image_size", 48, "--batch_size", 8, "--updates", 1, "--warmup", 0)
+    result = json.loads(out.strip().splitlines()[-1])
+    if _installed("d3rlpy"):
+        assert result["samples_per_s"] > 0 and result["trainable_params"] == 9_179_568
+    else:
+        assert "d3rlpy is not installed" in result["skipped"]
+
+
+def test_online_benchmark_prints_step_update_and_memory_figures():
+    out = _script("online_benchmark.py", "--kinds", "image,state", "--steps", 20, "--updates", 2, "--batch_size", 16,
+                  "--buffer_frames", 80, "--tasks", "duck_in_bowl")  # fmt: skip
+    for name in ("CNN 48x48 + state", "state MLP 512-512-512"):
+        assert re.search(rf"\| {re.escape(name)} \| [\d.]+ \| [\d.]+ \| [\d.]+ \| \d+ \| [\d.]+ \|", out), out
+
+
+def test_resume_startup_prints_resume_and_import_times(offline):
+    prior, policy_dir = offline
+    out = _script("resume_startup.py", "--policy", policy_dir, "--prior", prior, "--trials_before", 2,
+                  "--repeats", 1, "--eval_episodes", 1)  # fmt: skip
+    assert re.search(r"process start -> first new trial of a resume \| median [\d.]+ s .*1 resumes at trial >= 2", out)
+    assert re.search(r"process start -> imports done \(the floor\) \| median [\d.]+ s", out), out

@@ -1,0 +1,85 @@
+"""Every learning experiment in experiments/ run for real at toy scale (a subprocess, offline, temporary
+folders, the session's tiny prior data and 2-step policy), checking that its tables print. The figures
+themselves mean nothing at this size; the full-size runs are in benchmarks/RESULTS.md."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from _cli import run_cli
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+RATE = r"(\d\.\d\d|nan)"
+
+
+def _script(name: str, *args, timeout: int = 300) -> str:
+    res = subprocess.run([sys.executable, str(EXPERIMENTS / name), *map(str, args)], capture_output=True, text=True,
+                         timeout=timeout)  # fmt: skip
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return res.stdout
+
+
+def test_offline_learning_collects_trains_evaluates_and_compares(tmp_path):
+    data, out = tmp_path / "prior", tmp_path / "offline"
+    text = _script(
+        "offline_learning.py", "--data", data, "--out", out, "--episodes", 1,
+        "--collect", "--tasks=duck_in_bowl --trajectories_per_task=2 --steps=5 --with_images=false "
+                     "--next_observations=true --workers=1",
+        "--train_args", "--steps=2 --batch_size=8 --num_workers=0 --save_freq=2 --policy.mlp_hidden_dims=[32,32]",
+    )  # fmt: skip
+    for task in ("put the duck in the bowl | forward", "take the duck out of the bowl | backward"):
+        assert re.search(rf"\| {task} \| {RATE} \| {RATE} \|", text), text
+    assert "policy above the data on" in text and re.search(r"wall time: collect [\d.]+ min, train", text)
+    assert (out / "train" / "checkpoints" / "last" / "pretrained_model").is_dir()
+
+
+def test_finetune_before_after_evaluates_a_finished_run(offline, tmp_path):
+    prior, policy_dir = offline
+    run = tmp_path / "ft"
+    res = run_cli(
+        "ariel-finetune", f"--policy.path={policy_dir}", "--env.type=ariel_widowx", "--env.task=duck_in_box",
+        f"--prior.root={prior}", f"--output_dir={run}", "--trajectory_length=5", "--total_trials=3",
+        "--warmup_trajectories=1", "--updates_per_trajectory=1", "--batch_size=8", "--eval_every=3",
+        "--eval_episodes=1",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    text = _script("finetune_before_after.py", "--run", run, "--episodes", 1)
+    assert "duck_in_box: 1 episodes per direction, 5 steps each" in text, text
+    for row in ("offline policy, prior mixtures", "after 3 trials, final mixtures", "after 3 trials, deployed z"):
+        assert re.search(rf"\| {row} \| {RATE} \| {RATE} \|", text), text
+    assert json.loads((run / "loop_state.json").read_text())["trial"] == 3  # the run itself is left as it was
+
+
+def test_prior_skills_on_target_runs_every_task_vector(offline):
+    prior, policy_dir = offline
+    text = _script("prior_skills_on_target.py", "--policy", policy_dir, "--prior", prior, "--task", "duck_in_box",
+                   "--episodes", 1, "--trajectory_length", 10)  # fmt: skip
+    for row in ("the initial mixtures \\(ariel-finetune's start\\)", "put the duck in the bowl",
+                "take the duck out of the bowl"):  # fmt: skip
+        assert re.search(rf"\| {row} \| {RATE} \| {RATE} \|", text), text
+    assert "best prior task vector, forward:" in text and "best prior task vector, backward:" in text
+
+
+def test_update_stability_evaluates_the_average_between_updates(offline):
+    prior, policy_dir = offline
+    text = _script("update_stability.py", "--policy", policy_dir, "--prior", prior, "--target", "duck_in_box",
+                   "--z_task", "put the duck in the bowl", "--train_tasks", "duck_in_bowl", "--at", "0,2",
+                   "--episodes", 1, "--batch_size", 16, "--trajectory_length", 10, "--ema", 0.005)  # fmt: skip
+    assert "Polyak average 0.005" in text
+    assert "| updates | duck_in_box (z: put the duck in the bowl) | duck_in_bowl |" in text, text
+    for at in (0, 2):
+        assert re.search(rf"\| {at} \| {RATE} \| {RATE} \|", text), text
+
+
+def test_imitation_probe_explores_and_imitates(offline):
+    prior, policy_dir = offline
+    text = _script("imitation_probe.py", "--policy", policy_dir, "--prior", prior, "--task", "duck_in_box",
+                   "--z_task", "put the duck in the bowl", "--train_states", 2, "--test_states", 2, "--samples", 2,
+                   "--steps", 3, "--batch_size", 8, "--trajectory_length", 10, "--bc_control")  # fmt: skip
+    assert re.search(r"\| white \| \d+/4 \| \d+/\d+ \|", text) and re.search(r"\| param \| \d+/4 \| \d+/\d+ \|", text)
+    for row in ("white-noise successes", "parameter-noise successes"):
+        assert re.search(rf"\| {row} \| \d+ \| {RATE} \| {RATE} \|", text), text
+    # the control imitates every trial, successful or not: the imitation itself always runs
+    assert re.search(rf"\| every white-noise trial \(control\) \| 4 \| {RATE} \| {RATE} \|", text), text
