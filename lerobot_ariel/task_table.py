@@ -10,7 +10,7 @@ place in LeRobot's metadata that they all carry: ``meta/info.json`` is read into
 unknown keys, and ``meta/tasks.parquet`` is rebuilt with its ``task_index`` column only by delete, split and
 merge. What every one of them keeps is the task strings. :func:`read_task_table` therefore takes the file
 where it is and rebuilds what it lacks from the task strings and the task registry; only a task that is in
-neither (a recorded task labelled with ``--direction``, or one renamed by ``modify_tasks``) is an error.
+neither (a recorded task labelled with ``--directions``, or one renamed by ``modify_tasks``) is an error.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .dataset_schema import BACKWARD, FORWARD
 from .errors import ArielError
 from .tasks import TaskRegistry, default_registry
 
@@ -51,8 +52,11 @@ def stored_task_table(root: str | Path) -> dict[str, dict] | None:
         return None
     except (OSError, ValueError) as e:
         raise TaskTableError(f"{path} is not readable JSON ({e}); remove it or copy it again") from e
-    if not isinstance(table, dict) or not all(isinstance(v, dict) and "direction" in v for v in table.values()):
-        raise TaskTableError(f"{path} is not a task table (task string -> {{direction, ...}}); remove it or copy it again")
+    if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+        raise TaskTableError(f"{path} is not a task table (task string -> {{direction, ...}}); remove or replace it")
+    bad = [t for t, row in table.items() if row.get("direction") not in (FORWARD, BACKWARD)]
+    if bad:
+        raise TaskTableError(f"{path}: task(s) {bad} have no direction '{FORWARD}' or '{BACKWARD}'; fix their rows")
     return table
 
 
@@ -95,8 +99,8 @@ def read_task_table(
         raise TaskTableError(
             f"{root}: the direction (forward/backward) of task(s) {unknown} is unknown: they are not registry tasks "
             f"and {where} (LeRobot's lerobot-edit-dataset does not copy it); copy {TASK_TABLE_FILE} from the "
-            "dataset this one was made from, or label recorded demos with `ariel-dataset label-rewards "
-            "--direction 'TASK=forward|backward'`"
+            "dataset this one was made from, or, for recorded demos, give each its direction when labelling them "
+            "with `ariel-dataset label-rewards`"
         )
     for t in missing:
         table[t] = known[t]
