@@ -87,7 +87,7 @@ def main() -> None:
     root = args.root
     if root is None:
         from lerobot_ariel.collect import CollectionConfig, check_tasks, collect
-        from lerobot_ariel.scripts.cli_common import task_names
+        from lerobot_ariel.cli_common import task_names
         from lerobot_ariel.tasks import default_registry
 
         tmp = Path(tempfile.mkdtemp())

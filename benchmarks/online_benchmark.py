@@ -115,7 +115,7 @@ def main():
 
     import lerobot_ariel  # noqa: F401
     from lerobot_ariel.collect import check_tasks
-    from lerobot_ariel.scripts.cli_common import task_names
+    from lerobot_ariel.cli_common import task_names
     from lerobot_ariel.tasks import default_registry
 
     datasets.disable_progress_bars()

@@ -68,7 +68,9 @@ def task_table(tasks: list[str], directions: dict[str, str]) -> dict[str, dict]:
         except DatasetError:
             unknown.append(task)
     if unknown:
-        raise DatasetError(f"tasks {unknown} are not registry tasks; give their direction: --direction 'TASK=forward'")
+        raise DatasetError(
+            f"tasks {unknown} are not registry tasks; give their direction: --directions='{{TASK: forward}}'"
+        )
     return table
 
 
@@ -78,7 +80,7 @@ def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[st
     if REWARD in ds.meta.features or DONE in ds.meta.features:
         raise DatasetError(f"{ds.root} already has {REWARD}/{DONE}; nothing to label")
     if output.exists():
-        raise DatasetError(f"{output} already exists; choose another --output or remove it")
+        raise DatasetError(f"{output} already exists; choose another --output.root or remove it")
     missing = sorted(set(range(ds.num_episodes)) - set(labels))
     if missing:
         raise DatasetError(f"no label for episode(s) {missing[:10]}{' ...' if len(missing) > 10 else ''}")

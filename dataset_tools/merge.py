@@ -25,7 +25,7 @@ def merge(roots: list[Path], output: Path, repo_id: str, drop_unshared: bool = F
     if len(roots) < 2:
         raise DatasetError("give at least two datasets to merge")
     if output.exists():
-        raise DatasetError(f"{output} already exists; choose another --output or remove it")
+        raise DatasetError(f"{output} already exists; choose another --output.root or remove it")
     dss = [load(r, f"{repo_id}-part{i}") for i, r in enumerate(roots)]
     for ds in dss:
         validate(ds)  # each part must already be usable: rewards, done flags, task table
@@ -39,7 +39,7 @@ def merge(roots: list[Path], output: Path, repo_id: str, drop_unshared: bool = F
     common = set.intersection(*keys)
     unshared = sorted(set.union(*keys) - common)
     if unshared and not drop_unshared:
-        raise DatasetError(f"features {unshared} are not in every dataset; pass --drop-unshared to drop them")
+        raise DatasetError(f"features {unshared} are not in every dataset; pass --drop_unshared=true to drop them")
     first = dss[0].meta.features
     for ds, root in zip(dss[1:], roots[1:], strict=True):
         for k in sorted(common):

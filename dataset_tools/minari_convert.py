@@ -51,7 +51,7 @@ def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: in
     except ImportError as e:
         raise DatasetError("Minari is not installed: pip install minari") from e
     if root.exists():
-        raise DatasetError(f"{root} already exists; choose another --root or remove it")
+        raise DatasetError(f"{root} already exists; choose another --dataset.root or remove it")
     description, row = task_row(task)
     try:
         src = minari.load_dataset(dataset_id)

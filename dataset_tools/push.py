@@ -46,7 +46,7 @@ def card_description(ds) -> str:
 
 def push(root: Path, repo_id: str, private: bool = False, license: str = "apache-2.0", branch: str | None = None):
     if repo_id.count("/") != 1 or repo_id.startswith("local/"):
-        raise DatasetError(f"--repo-id {repo_id!r} must be a Hub id 'user_or_org/name'")
+        raise DatasetError(f"--dataset.repo_id {repo_id!r} must be a Hub id 'user_or_org/name'")
     ds = load(root, repo_id)
     description = card_description(ds)  # validates first: nothing unusable is pushed
     # push_to_hub uploads the folder as it is (all but images/): a table that LeRobot's edit tools dropped

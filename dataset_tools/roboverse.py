@@ -3,7 +3,7 @@
 Input: ``np.save`` of a list of trajectory dicts with ``observations`` and ``next_observations``
 (lists of dicts holding an HxWx3 ``image``, uint8 or float, and a ``state`` vector), ``actions``,
 ``rewards``, ``terminals``, ``agent_infos`` and ``env_infos`` (dicts holding ``task_idx``). Each trajectory
-becomes one episode; ``--task-map`` names the task of each ``task_idx``.
+becomes one episode; ``--task_map`` names the task of each ``task_idx``.
 
 Such a file is a pickle, and unpickling runs whatever functions the file names, so it is not read with
 ``np.load(allow_pickle=True)``: only the containers and numpy arrays the format is made of are unpickled,
@@ -38,16 +38,16 @@ def parse_task_map(text: str) -> dict[int, dict]:
     out: dict[int, dict] = {}
     for item in filter(None, (p.strip() for p in text.split(","))):
         if "=" not in item:
-            raise DatasetError(f"--task-map entry {item!r} must look like 'TASK_IDX=task'")
+            raise DatasetError(f"--task_map entry {item!r} must look like 'TASK_IDX=task'")
         idx, name = item.split("=", 1)
         try:
             key = int(idx)
         except ValueError as e:
-            raise DatasetError(f"--task-map entry {item!r}: {idx!r} is not an integer task_idx") from e
+            raise DatasetError(f"--task_map entry {item!r}: {idx!r} is not an integer task_idx") from e
         description, row = task_row(name)
         out[key] = {"description": description, **row}
     if not out:
-        raise DatasetError("--task-map is empty")
+        raise DatasetError("--task_map is empty")
     return out
 
 
@@ -211,7 +211,7 @@ def _task_idx(info, task_map: dict[int, dict], where: str) -> int:
         idx = idx.reshape(-1)[0]
     if not isinstance(idx, Integral) or isinstance(idx, bool) or int(idx) not in task_map:
         shown = int(idx) if isinstance(idx, Integral) else repr(idx)
-        raise DatasetError(f"{where}: has task_idx {shown}, not in --task-map {sorted(task_map)}")
+        raise DatasetError(f"{where}: has task_idx {shown}, not in --task_map {sorted(task_map)}")
     return int(idx)
 
 
@@ -277,7 +277,7 @@ def _to_uint8(img: np.ndarray, float_scale: float) -> np.ndarray:
 def convert_roboverse(path: Path, root: Path, task_map: dict[int, dict], repo_id: str, fps: int = 24) -> int:
     """Write the dataset at ``root`` (must not exist); returns the number of episodes."""
     if root.exists():
-        raise DatasetError(f"{root} already exists; choose another --root or remove it")
+        raise DatasetError(f"{root} already exists; choose another --dataset.root or remove it")
     # check everything before writing anything
     trajs = [_check_trajectory(t, task_map, f"{path}: trajectory {i}") for i, t in enumerate(_load(path))]
     _check_consistent(trajs, path)

@@ -20,7 +20,7 @@ def new_dataset(root: Path, repo_id: str, fps: int, features: dict, task_table: 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     if root.exists():
-        raise DatasetError(f"{root} already exists; choose another --root or remove it")
+        raise DatasetError(f"{root} already exists; choose another --dataset.root or remove it")
     ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=features, root=root, use_videos=False,
                                image_writer_threads=4)  # fmt: skip
     try:

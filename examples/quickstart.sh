@@ -20,8 +20,9 @@ mkdir -p "$OUT"
 start=$(date +%s)
 
 echo "== 1/3 prior data: ariel-collect ($TRAJ trajectories per task)"
-.venv/bin/ariel-collect --root "$OUT/prior" --repo-id local/quickstart_prior --trajectories-per-task "$TRAJ" \
-  --no-images --no-align-yaw --next-observations --noise 0.1 --wrong-place-prob 0.5 --workers 2 | tail -n 3
+.venv/bin/ariel-collect --dataset.root="$OUT/prior" --dataset.repo_id=local/quickstart_prior \
+  --trajectories_per_task="$TRAJ" --with_images=false --align_yaw=false --next_observations=true --noise=0.1 \
+  --wrong_place_prob=0.5 --workers=2 | tail -n 3
 
 echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps)"
 .venv/bin/lerobot-train --config_path=configs/recipes/offline_state_cpu.json --dataset.repo_id=local/quickstart_prior \

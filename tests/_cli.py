@@ -16,8 +16,8 @@ def collect_tiny(
 ):
     """A small ariel-collect dataset at ``root``; fails the test with ariel-collect's stderr if it cannot."""
     res = run_cli(
-        "ariel-collect", "--root", root, "--tasks", tasks, "--trajectories-per-task", trajectories, "--steps", steps,
-        "--workers", workers, "--repo-id", repo_id, *extra,
+        "ariel-collect", f"--dataset.root={root}", f"--tasks={tasks}", f"--trajectories_per_task={trajectories}",
+        f"--steps={steps}", f"--workers={workers}", f"--dataset.repo_id={repo_id}", *extra,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     return res

@@ -36,7 +36,7 @@ def offline(tmp_path_factory):
 
     base = tmp_path_factory.mktemp("finetune")
     data = base / "prior"
-    collect_tiny(data, "duck_in_bowl", 3, 8, "local/ft_prior", 1, "--no-images")
+    collect_tiny(data, "duck_in_bowl", 3, 8, "local/ft_prior", 1, "--with_images=false")
     out = base / "train"
     res = run_cli(
         "lerobot-train", "--policy.type=ariel", "--policy.device=cpu", "--policy.push_to_hub=false",

@@ -333,7 +333,8 @@ def test_non_finite_dataset_statistics_are_refused_naming_the_feature():
 
     meta = _meta({"next.reward": {}, "next.done": {}, STATE: {}}, TASKS, root="/data/prior")
     meta.stats = {"action": {"min": [-1.0] * 7, "max": [1.0] * 7, "mean": [0.0] * 6 + [math.nan]}}
-    with pytest.raises(ARIELConfigError, match=r"action holds NaN or inf \(its 'mean'.*validate --root /data/prior`"):
+    expected = r"action holds NaN or inf \(its 'mean'.*validate --dataset.root=/data/prior`"
+    with pytest.raises(ARIELConfigError, match=expected):
         adopt_dataset(ARIELConfig(device="cpu"), meta)
     # a feature the policy does not use (the CNN's robot state, when use_robot_state=False) does not matter
     meta.stats = {STATE: {"mean": torch.full((16,), math.nan)}}

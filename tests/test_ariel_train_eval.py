@@ -25,14 +25,15 @@ TRAIN_FLAGS = [
 @pytest.fixture(scope="module")
 def state_data(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("data") / "state"
-    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state", 1, "--no-images")
+    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state", 1, "--with_images=false")
     return root
 
 
 @pytest.fixture(scope="module")
 def state_next_data(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("data") / "state_next"
-    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state_next", 1, "--no-images", "--next-observations")
+    collect_tiny(root, "duck_in_bowl", 3, 8, "local/tiny_state_next", 1, "--with_images=false",
+                 "--next_observations=true")  # fmt: skip
     return root
 
 
@@ -121,7 +122,7 @@ def test_next_observation_columns_train_and_eval(state_next_data, state_data, tm
     # columns asked for on data without them: one line, before training
     res = _train(state_data, tmp_path / "bad", "--policy.encoder=mlp", "--policy.next_observations=columns",
                  "--batch_size=4", "--steps=2")  # fmt: skip
-    assert_one_line_error(res, "lerobot-train", "ariel-collect --next-observations")
+    assert_one_line_error(res, "lerobot-train", "ariel-collect --next_observations=true")
     assert not (tmp_path / "bad" / "checkpoints").exists()
 
 
@@ -141,7 +142,7 @@ def test_train_and_eval_image_policy(image_data, tmp_path):
     assert_one_line_error(res, "lerobot-eval", "--env.image_size=48")
 
 
-_STATE_FEATURES = {  # a state-only dataset's inputs and action, as ariel-collect --no-images writes them
+_STATE_FEATURES = {  # a state-only dataset's inputs and action, as ariel-collect --with_images=false writes them
     "observation.state": {"dtype": "float32", "shape": (16,), "names": None},
     "observation.environment_state": {"dtype": "float32", "shape": (28,), "names": None},
     "action": {"dtype": "float32", "shape": (7,), "names": None},
@@ -220,8 +221,8 @@ def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
     cases.append((no_reward, ["--policy.encoder=mlp"], "has no next.reward or next.done"))
     nan_action = tmp_path / "nan_action"
     _nan_action_dataset(nan_action)
-    cases.append((nan_action, ["--policy.encoder=mlp"],
-                  ("action holds NaN or inf", f"run `ariel-dataset validate --root {nan_action}`")))  # fmt: skip
+    validate = f"run `ariel-dataset validate --dataset.root={nan_action}`"
+    cases.append((nan_action, ["--policy.encoder=mlp"], ("action holds NaN or inf", validate)))
     cases.append((image_data, ["--policy.image_size=64"], "built for 64x64 images but observation.images.top is 48x48"))
     cases.append((state_data, ['--policy.tasks=["put the duck in the bowl"]', "--policy.encoder=mlp"],
                   "tasks the policy does not know: take the duck out of the bowl"))  # fmt: skip

@@ -17,33 +17,52 @@ def _script(name):
 
 def test_ariel_demo_writes_a_video(tmp_path):
     out = tmp_path / "demo.gif"
-    res = _run(_script("ariel-demo"), "--trials", "3", "--steps", "12", "--size", "64", "--output", str(out))
+    res = _run(_script("ariel-demo"), "--trials=3", "--steps=12", "--render_size=64", "--external_reset_every=2",
+               f"--output={out}")  # fmt: skip
     assert res.returncode == 0, res.stderr
     frames = iio.imread(out)
     assert frames.shape == (3 * 13, 64, 64, 3)
-    assert "trials succeeded, external resets: 1" in res.stdout
+    assert "trials succeeded, external resets: 2" in res.stdout  # before trials 0 and 2
 
 
 def test_ariel_demo_bad_input(tmp_path):
-    res = _run(_script("ariel-demo"), "--task", "put the duck in the sink", "--output", str(tmp_path / "x.gif"))
+    res = _run(_script("ariel-demo"), "--task=put the duck in the sink", f"--output={tmp_path / 'x.gif'}")
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ariel-demo: error: unknown task 'put the duck in the sink'")
-    res = _run(_script("ariel-demo"), "--output", str(tmp_path / "x.avi"))
+    res = _run(_script("ariel-demo"), f"--output={tmp_path / 'x.avi'}")
     assert res.returncode == 2 and "must end in .gif or .mp4" in res.stderr
+    for bad, message in [("--trials=0", "--trials must be at least 1"),
+                         ("--external_reset_every=0", "--external_reset_every must be at least 1"),
+                         ("--reset_every=3", "unrecognized arguments: --reset_every=3"),
+                         ("--steps=many", "--steps: Couldn't parse 'many' into an int")]:  # fmt: skip
+        res = _run(_script("ariel-demo"), bad)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and lines == [f"ariel-demo: error: {message}"], res.stderr
+
+
+def test_every_command_lists_its_flags():
+    for name, flags in [
+        ("ariel-demo", ["--task", "--trials", "--steps", "--external_reset_every", "--render_size", "--seed",
+                        "--output"]),
+        ("ariel-collect", ["--dataset.root", "--dataset.repo_id", "--tasks", "--trajectories_per_task",
+                           "--external_reset_every", "--with_images", "--align_yaw", "--next_observations",
+                           "--use_videos", "--wrong_place_prob", "--seed"]),
+        ("ariel-scripted-eval", ["--tasks", "--episodes", "--noise", "--seed", "--output", "--list"]),
+    ]:  # fmt: skip
+        res = _run(_script(name), "--help")
+        assert res.returncode == 0, res.stderr
+        for flag in flags:
+            assert flag in res.stdout, (name, flag)
 
 
 def test_ariel_scripted_eval_prints_a_table(tmp_path):
     res = _run(
         _script("ariel-scripted-eval"),
-        "--tasks",
-        "duck_in_bowl,take the duck out of the bowl",
-        "--episodes",
-        "2",
-        "--steps",
-        "30",
-        "--json",
-        str(tmp_path / "r.json"),
+        "--tasks=duck_in_bowl,take the duck out of the bowl",
+        "--episodes=2",
+        "--steps=30",
+        f"--output={tmp_path / 'r.json'}",
     )
     assert res.returncode == 0, res.stderr
     assert "| `duck_in_bowl` | put the duck in the bowl | forward | train |" in res.stdout
@@ -53,6 +72,6 @@ def test_ariel_scripted_eval_prints_a_table(tmp_path):
 
 
 def test_ariel_scripted_eval_lists_tasks():
-    res = _run(_script("ariel-scripted-eval"), "--list")
+    res = _run(_script("ariel-scripted-eval"), "--list=true")
     assert res.returncode == 0
     assert "duck_out_of_bowl" in res.stdout and "test" in res.stdout

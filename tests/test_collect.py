@@ -58,7 +58,8 @@ def test_collect_pair_alternates_reset_free_and_counts(tmp_path):
 
 
 def test_state_only_collection_with_the_papers_scripted_policy(tmp_path):
-    """--no-images writes no camera; --no-align-yaw is the paper's scripted policy (it never turns the gripper)."""
+    """--with_images=false writes no camera; --align_yaw=false is the paper's scripted policy (it never turns the
+    gripper)."""
     kw = dict(repo_id="x/y", root=tmp_path, tasks=["lego_on_plate"], trajectories_per_task=2, steps=20, noise=0.0)
     ds = _RecordingDataset(tmp_path / "log2")
     collect_pair("lego_on_plate", CollectionConfig(**kw, with_images=False, align_yaw=False), ds.log, seed=1)
@@ -150,16 +151,29 @@ def test_ariel_collect_bad_input_leaves_data_alone(tmp_path):
     root = tmp_path / "existing"
     root.mkdir()
     (root / "keep.txt").write_text("mine")
-    res = _cli("--root", str(root), "--tasks", "duck_in_bowl", "--trajectories-per-task", "1")
+    res = _cli(f"--dataset.root={root}", "--tasks=duck_in_bowl", "--trajectories_per_task=1")
     assert res.returncode == 2
     assert res.stderr.strip().splitlines()[-1].startswith("ariel-collect: error:")
     assert "already exists" in res.stderr and (root / "keep.txt").read_text() == "mine"
-    res = _cli("--root", str(tmp_path / "new"), "--tasks", "put the duck in the sink")
+    new = f"--dataset.root={tmp_path / 'new'}"
+    res = _cli(new, "--tasks=put the duck in the sink")
     assert res.returncode == 2 and "unknown task 'put the duck in the sink'" in res.stderr
-    res = _cli("--root", str(tmp_path / "new"), "--steps", "0")
-    assert res.returncode == 2 and "--steps must be at least 1" in res.stderr
-    res = _cli("--root", str(tmp_path / "new"), "--wrong-place-prob", "1.5")
-    assert res.returncode == 2 and "--wrong-place-prob must be in [0, 1]" in res.stderr
+    # bad flags and values: one line each, exit status 2
+    for args, message in [
+        ([new, "--steps=0"], "--steps must be at least 1"),
+        ([new, "--wrong_place_prob=1.5"], "--wrong_place_prob must be in [0, 1]"),
+        ([new, "--image_size=32"], "--image_size must be 48, 64 or 128, not 32"),
+        ([new, "--workers=two"], "--workers: Couldn't parse 'two' into an int"),
+        ([new, "--with_images=maybe"], "--with_images: Couldn't parse 'maybe' into a bool"),
+        ([new, "--with_images"], "booleans take a value: --with_images=true or --with_images=false"),
+        ([new, "--no_images=true"], "unrecognized arguments: --no_images=true"),
+        (["--tasks=duck_in_bowl"], "--dataset.root is required"),
+        ([f"--dataset={tmp_path / 'new'}"], "--dataset is a group of flags"),
+    ]:
+        res = _cli(*args)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1, res.stderr
+        assert lines[0].startswith("ariel-collect: error: ") and message in lines[0], lines[0]
     assert not (tmp_path / "new").exists()
 
 
@@ -210,7 +224,7 @@ def test_ariel_collect_resumes_only_with_the_same_settings(tmp_path):
     work.mkdir()
     (work / "collection.json").write_text(json.dumps({"steps": 99}))
     (work / "cube_in_box").mkdir()
-    res = _cli("--root", str(root), "--tasks", "cube_in_box", "--trajectories-per-task", "1", "--no-images")
+    res = _cli(f"--dataset.root={root}", "--tasks=cube_in_box", "--trajectories_per_task=1", "--with_images=false")
     assert res.returncode == 2, res.stderr
     line = res.stderr.strip().splitlines()[-1]
     assert line.startswith("ariel-collect: error:") and "other settings" in line and "same flags" in line

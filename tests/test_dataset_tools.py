@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from _cli import collect_tiny, tree_state
 
@@ -31,12 +32,12 @@ def _copy(src: Path, dst: Path) -> Path:
 
 
 def test_info_and_validate(collected):
-    res = _tool("info", "--root", str(collected))
+    res = _tool("info", f"--dataset.root={collected}")
     assert res.returncode == 0, res.stderr[-2000:]
     assert "4 episodes, 32 frames" in res.stdout
     assert "| put the cube in the box | forward | 2 | 16 |" in res.stdout
     assert "| take the cube out of the box | backward | 2 | 16 |" in res.stdout
-    res = _tool("validate", "--root", str(collected))
+    res = _tool("validate", f"--dataset.root={collected}")
     assert res.returncode == 0 and res.stdout.startswith("ok:")
 
 
@@ -44,12 +45,50 @@ def test_export_video(collected, tmp_path):
     import imageio.v3 as iio
 
     out = tmp_path / "ep.gif"
-    res = _tool("export-video", "--root", str(collected), "--episode", "1", "--output", str(out))
+    res = _tool("export-video", f"--dataset.root={collected}", "--episode=1", f"--output={out}")
     assert res.returncode == 0, res.stderr[-2000:]
     frames = iio.imread(out)
     assert frames.shape[0] == 8 and frames.shape[1] >= 240 and frames.std() > 5
-    res = _tool("export-video", "--root", str(collected), "--episode", "99", "--output", str(out))
+    res = _tool("export-video", f"--dataset.root={collected}", "--episode=99", f"--output={out}")
     assert res.returncode == 2 and "episode 99 does not exist" in res.stderr
+
+
+def test_help_lists_commands_and_flags():
+    res = _tool("--help")
+    assert res.returncode == 0
+    for command in ("info", "validate", "export-video", "convert-roboverse", "convert-minari", "label-rewards",
+                    "merge", "push"):  # fmt: skip
+        assert f"  {command} " in res.stdout, command
+    for command, flags in [
+        ("info", ["--dataset.root", "--dataset.repo_id"]),
+        ("export-video", ["--dataset.root", "--episode", "--camera", "--output"]),
+        ("convert-roboverse", ["--input", "--dataset.root", "--dataset.repo_id", "--task_map", "--fps"]),
+        ("convert-minari", ["--minari_id", "--dataset.root", "--task", "--fps"]),
+        ("label-rewards", ["--dataset.root", "--output.root", "--output.repo_id", "--labels", "--interactive",
+                           "--directions"]),
+        ("merge", ["--dataset.roots", "--output.root", "--output.repo_id", "--drop_unshared"]),
+        ("push", ["--dataset.root", "--dataset.repo_id", "--private", "--license", "--branch"]),
+    ]:  # fmt: skip
+        res = _tool(command, "--help")
+        assert res.returncode == 0 and res.stdout.startswith(f"usage: ariel-dataset {command} "), res.stdout[:200]
+        for flag in flags:
+            assert flag in res.stdout, (command, flag)
+
+
+def test_bad_commands_and_flags_are_one_line(collected):
+    for args, message in [
+        ([], "no command given; choose one of info, validate"),
+        (["inspect"], "unknown command 'inspect'"),
+        (["info"], "--dataset.root is required"),
+        (["info", f"--dataset.path={collected}"], f"unrecognized arguments: --dataset.path={collected}"),
+        (["export-video", f"--dataset.root={collected}", "--output=ep.avi"], "--output must end in .mp4 or .gif"),
+        (["export-video", f"--dataset.root={collected}", "--episode=one", "--output=e.gif"],
+         "--episode: Couldn't parse 'one' into an int"),
+    ]:  # fmt: skip
+        res = _tool(*args)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1, res.stderr
+        assert lines[0].startswith("ariel-dataset: error: ") and message in lines[0], lines[0]
 
 
 def _last_line(res):
@@ -57,20 +96,25 @@ def _last_line(res):
 
 
 def test_validate_errors_are_one_clear_line(collected, tmp_path):
-    res = _tool("validate", "--root", str(tmp_path / "nothing"))
+    res = _tool("validate", f"--dataset.root={tmp_path / 'nothing'}")
     assert res.returncode == 2 and "is not a LeRobotDataset" in _last_line(res)
 
+    # registry tasks need no side file (lerobot-edit-dataset drops it): their rows come from the registry
     no_table = _copy(collected, tmp_path / "no_table")
     (no_table / TASK_TABLE_FILE).unlink()
-    res = _tool("validate", "--root", str(no_table))
-    assert res.returncode == 2 and "ariel_tasks.json is missing" in _last_line(res)
+    assert _tool("validate", f"--dataset.root={no_table}").returncode == 0
+    assert not (no_table / TASK_TABLE_FILE).exists()  # validation reads only
 
+    # a task in neither the side file nor the registry: one line naming it and the file to restore
     partial = _copy(collected, tmp_path / "partial")
     table = json.loads((partial / TASK_TABLE_FILE).read_text())
     table.pop("take the cube out of the box")
     (partial / TASK_TABLE_FILE).write_text(json.dumps(table))
-    res = _tool("validate", "--root", str(partial))
-    assert res.returncode == 2 and "are not in meta/ariel_tasks.json" in _last_line(res)
+    tasks = pd.read_parquet(partial / "meta" / "tasks.parquet")
+    tasks.index = ["wipe the table" if t == "take the cube out of the box" else t for t in tasks.index]
+    tasks.to_parquet(partial / "meta" / "tasks.parquet")
+    res = _tool("validate", f"--dataset.root={partial}")
+    assert res.returncode == 2 and "wipe the table" in _last_line(res) and "ariel_tasks.json" in _last_line(res)
     # validation reads only: the files it was given are as they were
     assert json.loads((partial / TASK_TABLE_FILE).read_text()) == table
 
@@ -78,7 +122,7 @@ def test_validate_errors_are_one_clear_line(collected, tmp_path):
     no_data = _copy(collected, tmp_path / "no_data")
     shutil.rmtree(no_data / "data")
     before = tree_state(no_data)
-    res = _tool("validate", "--root", str(no_data))
+    res = _tool("validate", f"--dataset.root={no_data}")
     assert res.returncode == 2 and "has no data/ folder (its frames)" in _last_line(res)
     assert "Cannot reach" not in res.stderr and "huggingface.co" not in res.stderr
     assert tree_state(no_data) == before
@@ -116,7 +160,7 @@ def _write_dataset(root: Path, with_reward: bool, reward_value: float = 1.0, act
 def test_dataset_without_rewards_is_refused(tmp_path):
     root = tmp_path / "demos"
     _write_dataset(root, with_reward=False)
-    res = _tool("validate", "--root", str(root))
+    res = _tool("validate", f"--dataset.root={root}")
     assert res.returncode == 2
     assert "no 'next.reward' feature; label rewards first" in _last_line(res)
 
@@ -124,15 +168,15 @@ def test_dataset_without_rewards_is_refused(tmp_path):
 def test_dense_rewards_are_refused(tmp_path):
     root = tmp_path / "dense"
     _write_dataset(root, with_reward=True, reward_value=0.5)
-    res = _tool("validate", "--root", str(root))
+    res = _tool("validate", f"--dataset.root={root}")
     assert res.returncode == 2 and "must be sparse 0/1, found [0.5]" in _last_line(res)
     good = tmp_path / "good"
     _write_dataset(good, with_reward=True)
-    assert _tool("validate", "--root", str(good)).returncode == 0
+    assert _tool("validate", f"--dataset.root={good}").returncode == 0
 
 
 def test_nan_actions_are_refused(tmp_path):
     root = tmp_path / "nan"
     _write_dataset(root, with_reward=True, action_value=np.nan)
-    res = _tool("validate", "--root", str(root))
+    res = _tool("validate", f"--dataset.root={root}")
     assert res.returncode == 2 and "'action' contains NaN or inf" in _last_line(res)

@@ -101,7 +101,7 @@ class _BadFrames(torch.utils.data.Dataset):
         return 4
 
     def __getitem__(self, i):
-        raise ARIELConfigError(f"frame {i} holds NaN: run `ariel-dataset validate --root DATASET`")
+        raise ARIELConfigError(f"frame {i} holds NaN: run `ariel-dataset validate --dataset.root=DATASET`")
 
 
 def test_an_error_re_raised_from_a_dataloader_worker_is_its_original_line(hook, capsys):
@@ -111,7 +111,7 @@ def test_an_error_re_raised_from_a_dataloader_worker_is_its_original_line(hook, 
     assert isinstance(exc, ARIELConfigError) and "Original Traceback" in str(exc)  # torch's re-raise
     assert hook(exc) == []
     assert capsys.readouterr().err == (
-        "lerobot-train: error: frame 0 holds NaN: run `ariel-dataset validate --root DATASET`\n"
+        "lerobot-train: error: frame 0 holds NaN: run `ariel-dataset validate --dataset.root=DATASET`\n"
     )
 
 

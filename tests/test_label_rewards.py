@@ -47,8 +47,8 @@ def test_labels_from_a_file(demos, tmp_path):
     labels.write_text(json.dumps({"0": 1, "1": 0, "2": 1}))
     out = tmp_path / "labelled"
     before = sorted(p.relative_to(demos) for p in demos.rglob("*"))
-    res = _tool("label-rewards", "--root", str(demos), "--output", str(out), "--labels", str(labels),
-                "--direction", "put the cup on the saucer=forward", "--repo-id", "local/demos")  # fmt: skip
+    res = _tool("label-rewards", f"--dataset.root={demos}", f"--output.root={out}", f"--labels={labels}",
+                "--directions={put the cup on the saucer: forward}", "--output.repo_id=local/demos")  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     assert "labelled 3 episodes (2 successes)" in res.stdout
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -61,7 +61,7 @@ def test_labels_from_a_file(demos, tmp_path):
     np.testing.assert_array_equal(np.nonzero(done)[0], [3, 8, 14])
     np.testing.assert_array_equal(np.nonzero(reward)[0], [3, 14])
     assert "next.reward" in ds.meta.stats and "next.done" in ds.meta.stats
-    assert _tool("validate", "--root", str(out)).returncode == 0
+    assert _tool("validate", f"--dataset.root={out}").returncode == 0
     table = json.loads((out / "meta" / "ariel_tasks.json").read_text())
     assert table["put the cup on the saucer"]["direction"] == "forward"
     assert table["put the duck in the bowl"]["reverse"] == "take the duck out of the bowl"
@@ -70,8 +70,8 @@ def test_labels_from_a_file(demos, tmp_path):
 
 def test_interactive_reward_query(demos, tmp_path):
     out = tmp_path / "asked"
-    res = _tool("label-rewards", "--root", str(demos), "--output", str(out), "--interactive",
-                "--direction", "put the cup on the saucer=forward", stdin="y\nmaybe\nn\nyes\n")  # fmt: skip
+    res = _tool("label-rewards", f"--dataset.root={demos}", f"--output.root={out}", "--interactive=true",
+                '--directions={"put the cup on the saucer": forward}', stdin="y\nmaybe\nn\nyes\n")  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.count("success? [y/n]") == 4  # 'maybe' is asked again
     assert "labelled 3 episodes (2 successes)" in res.stdout
@@ -80,13 +80,21 @@ def test_interactive_reward_query(demos, tmp_path):
 def test_label_errors(demos, tmp_path):
     labels = tmp_path / "labels.txt"
     labels.write_text("0 yes\n1 no\n")
-    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels),
-                "--direction", "put the cup on the saucer=forward")  # fmt: skip
+    paths = (f"--dataset.root={demos}", f"--output.root={tmp_path / 'o'}")
+    res = _tool("label-rewards", *paths, f"--labels={labels}", "--directions={put the cup on the saucer: forward}")
     assert res.returncode == 2 and "no label for episode(s) [2]" in res.stderr
     labels.write_text("0 yes\n1 no\n2 yes\n")
-    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels))
+    res = _tool("label-rewards", *paths, f"--labels={labels}")
     assert res.returncode == 2 and "give their direction" in res.stderr
     labels.write_text("0 perhaps\n")
-    res = _tool("label-rewards", "--root", str(demos), "--output", str(tmp_path / "o"), "--labels", str(labels))
+    res = _tool("label-rewards", *paths, f"--labels={labels}")
     assert res.returncode == 2 and "is not one of 1/0/yes/no" in res.stderr
+    for flags, message in [
+        ((), "give one of --labels=FILE and --interactive=true"),
+        ((f"--labels={labels}", "--interactive=true"), "give one of --labels=FILE and --interactive=true"),
+        ((f"--labels={labels}", "--directions={put the cup on the saucer: sideways}"),
+         "--directions: 'put the cup on the saucer' must be forward or backward, not 'sideways'"),
+    ]:  # fmt: skip
+        res = _tool("label-rewards", *paths, *flags)
+        assert res.returncode == 2 and res.stderr.strip().splitlines() == [f"ariel-dataset: error: {message}"]
     assert not (tmp_path / "o").exists()

@@ -5,7 +5,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = [
-    {"dataset_schema", "errors"},
+    {"dataset_schema", "errors", "cli_common"},
     {"tasks", "task_table", "quiet"},
     {"sim"},
     {"envs"},

@@ -60,11 +60,12 @@ def prior(tmp_path_factory):
 def test_merge_prior_and_demos(prior, tmp_path):
     demos = _demos(tmp_path / "demos")
     out = tmp_path / "merged"
-    res = _run("ariel-dataset", "merge", "--root", str(prior), "--root", str(demos), "--output", str(out))
+    roots = f"--dataset.roots=[{prior},{demos}]"
+    res = _run("ariel-dataset", "merge", roots, f"--output.root={out}")
     assert res.returncode == 2 and "['observation.environment_state'] are not in every dataset" in res.stderr
     assert not out.exists()
-    res = _run("ariel-dataset", "merge", "--root", str(prior), "--root", str(demos), "--output", str(out),
-               "--drop-unshared", "--repo-id", "local/merged")  # fmt: skip
+    res = _run("ariel-dataset", "merge", roots, f"--output.root={out}", "--drop_unshared=true",
+               "--output.repo_id=local/merged")  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -78,16 +79,20 @@ def test_merge_prior_and_demos(prior, tmp_path):
     }
     table = json.loads((out / "meta" / "ariel_tasks.json").read_text())
     assert table["put the mug in the bowl"]["split"] == "test"
-    assert _run("ariel-dataset", "validate", "--root", str(out)).returncode == 0
+    assert _run("ariel-dataset", "validate", f"--dataset.root={out}").returncode == 0
 
 
 def test_merge_refuses_mismatches(prior, tmp_path):
     other_fps = _demos(tmp_path / "fps10", fps=10)
-    res = _run("ariel-dataset", "merge", "--root", str(prior), "--root", str(other_fps), "--output",
-               str(tmp_path / "o"), "--drop-unshared")  # fmt: skip
+    out = f"--output.root={tmp_path / 'o'}"
+    res = _run("ariel-dataset", "merge", f"--dataset.roots=[{prior},{other_fps}]", out, "--drop_unshared=true")
     assert res.returncode == 2 and "different fps [10, 24]" in res.stderr
     real = _demos(tmp_path / "real", robot_type="widowx")
-    res = _run("ariel-dataset", "merge", "--root", str(prior), "--root", str(real), "--output", str(tmp_path / "o"),
-               "--drop-unshared")  # fmt: skip
+    res = _run("ariel-dataset", "merge", f"--dataset.roots=[{prior},{real}]", out, "--drop_unshared=true")
     assert res.returncode == 2 and "different robot types" in res.stderr
+    res = _run("ariel-dataset", "merge", out)
+    assert res.returncode == 2 and "--dataset.roots is required" in res.stderr
+    res = _run("ariel-dataset", "merge", f"--dataset.roots={prior}", out)  # not a list
+    line = res.stderr.strip().splitlines()[-1]
+    assert res.returncode == 2 and line.startswith("ariel-dataset: error: --dataset.roots"), line
     assert not (tmp_path / "o").exists()

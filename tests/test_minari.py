@@ -73,8 +73,8 @@ def test_round_trip(minari_home, tmp_path):
     # as they were given, so the buffers are not the reference)
     episodes = list(minari.load_dataset("ariel/duck-v0").iterate_episodes())
     root = tmp_path / "converted"
-    res = _tool("convert-minari", "--dataset-id", "ariel/duck-v0", "--root", str(root), "--repo-id", "local/mi",
-                "--task", "duck_in_bowl", env=minari_home)  # fmt: skip
+    res = _tool("convert-minari", "--minari_id=ariel/duck-v0", f"--dataset.root={root}", "--dataset.repo_id=local/mi",
+                "--task=duck_in_bowl", env=minari_home)  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -95,14 +95,13 @@ def test_round_trip(minari_home, tmp_path):
             assert bool(item["next.terminated"]) == ep.terminations[t]
             assert bool(item["next.done"]) == (t == len(ep.actions) - 1)
             i += 1
-    assert _tool("validate", "--root", str(root)).returncode == 0
+    assert _tool("validate", f"--dataset.root={root}").returncode == 0
 
 
 def test_missing_dataset_and_bad_task(minari_home, tmp_path):
-    res = _tool("convert-minari", "--dataset-id", "ariel/none-v0", "--root", str(tmp_path / "o"),
-                "--task", "duck_in_bowl", env=minari_home)  # fmt: skip
+    out = f"--dataset.root={tmp_path / 'o'}"
+    res = _tool("convert-minari", "--minari_id=ariel/none-v0", out, "--task=duck_in_bowl", env=minari_home)
     assert res.returncode == 2 and "not found locally" in res.stderr.strip().splitlines()[-1]
-    res = _tool("convert-minari", "--dataset-id", "ariel/none-v0", "--root", str(tmp_path / "o"),
-                "--task", "stack the cups", env=minari_home)  # fmt: skip
+    res = _tool("convert-minari", "--minari_id=ariel/none-v0", out, "--task=stack the cups", env=minari_home)
     assert res.returncode == 2 and "append ':forward' or ':backward'" in res.stderr
     assert not (tmp_path / "o").exists()

@@ -56,10 +56,11 @@ def test_push_uploads_the_dataset_with_a_task_card(collected, monkeypatch):
 def test_push_cli_errors(collected):
     exe = str(Path(sys.executable).with_name("ariel-dataset"))
     res = subprocess.run(
-        [exe, "push", "--root", str(collected), "--repo-id", "local/x"], capture_output=True, text=True
+        [exe, "push", f"--dataset.root={collected}", "--dataset.repo_id=local/x"], capture_output=True, text=True
     )
     assert res.returncode == 2 and "must be a Hub id" in res.stderr
-    res = subprocess.run([exe, "push", "--root", str(collected), "--repo-id", "someone/x"], capture_output=True,
-                         text=True, env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})  # fmt: skip
+    offline = {**__import__("os").environ, "HF_HUB_OFFLINE": "1"}
+    res = subprocess.run([exe, "push", f"--dataset.root={collected}", "--dataset.repo_id=someone/x"],
+                         capture_output=True, text=True, env=offline)  # fmt: skip
     assert res.returncode == 2
     assert res.stderr.strip().splitlines()[-1].startswith("ariel-dataset: error: push to someone/x failed")

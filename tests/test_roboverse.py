@@ -42,8 +42,8 @@ def test_round_trip_keeps_images_actions_rewards(tmp_path):
     src = _save(tmp_path / "data.npy", trajs)
     root = tmp_path / "converted"
     res = _tool(
-        "convert-roboverse", "--input", str(src), "--root", str(root), "--repo-id", "local/rv",
-        "--task-map", "0=duck_in_bowl,1=put the cup on the saucer:forward",
+        "convert-roboverse", f"--input={src}", f"--dataset.root={root}", "--dataset.repo_id=local/rv",
+        "--task_map=0=duck_in_bowl,1=put the cup on the saucer:forward",
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-2000:]
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -62,14 +62,14 @@ def test_round_trip_keeps_images_actions_rewards(tmp_path):
             assert bool(item["next.done"]) == (s == len(t["actions"]) - 1)
             i += 1
     assert ds[5]["task"] == "put the cup on the saucer"
-    assert _tool("validate", "--root", str(root)).returncode == 0
+    assert _tool("validate", f"--dataset.root={root}").returncode == 0
 
 
 @pytest.mark.parametrize(
     "mutate, message",
     [
         (lambda t: t.pop("rewards"), "lacks ['rewards']"),
-        (lambda t: t.__setitem__("env_infos", [{"task_idx": 7}] * 5), "task_idx 7, not in --task-map [0]"),
+        (lambda t: t.__setitem__("env_infos", [{"task_idx": 7}] * 5), "task_idx 7, not in --task_map [0]"),
         (lambda t: t["observations"][0].__setitem__("image", np.zeros((48, 40, 3), np.uint8)), "expected HxWx3"),
         (lambda t: t.__setitem__("rewards", np.zeros(3)), "has 3 rewards for 5 actions"),
     ],
@@ -79,7 +79,7 @@ def test_bad_files_give_one_line_and_write_nothing(tmp_path, mutate, message):
     mutate(t)
     src = _save(tmp_path / "bad.npy", [t])
     root = tmp_path / "out"
-    res = _tool("convert-roboverse", "--input", str(src), "--root", str(root), "--task-map", "0=duck_in_bowl")
+    res = _tool("convert-roboverse", f"--input={src}", f"--dataset.root={root}", "--task_map=0=duck_in_bowl")
     assert res.returncode == 2
     last = res.stderr.strip().splitlines()[-1]
     assert last.startswith("ariel-dataset: error:") and message in last, last
@@ -88,16 +88,16 @@ def test_bad_files_give_one_line_and_write_nothing(tmp_path, mutate, message):
 
 def test_empty_file_and_existing_output(tmp_path):
     src = _save(tmp_path / "empty.npy", [])
-    res = _tool("convert-roboverse", "--input", str(src), "--root", str(tmp_path / "o"), "--task-map", "0=duck_in_bowl")
+    res = _tool("convert-roboverse", f"--input={src}", f"--dataset.root={tmp_path / 'o'}", "--task_map=0=duck_in_bowl")
     assert res.returncode == 2 and "holds no trajectories" in res.stderr
     good = _save(tmp_path / "good.npy", [_traj(np.random.default_rng(2))])
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "mine.txt").write_text("keep")
-    res = _tool("convert-roboverse", "--input", str(good), "--root", str(existing), "--task-map", "0=duck_in_bowl")
+    res = _tool("convert-roboverse", f"--input={good}", f"--dataset.root={existing}", "--task_map=0=duck_in_bowl")
     assert res.returncode == 2 and "already exists" in res.stderr
     assert (existing / "mine.txt").read_text() == "keep"
-    res = _tool("convert-roboverse", "--input", str(good), "--root", str(tmp_path / "o2"), "--task-map", "0=a cup")
+    res = _tool("convert-roboverse", f"--input={good}", f"--dataset.root={tmp_path / 'o2'}", "--task_map=0=a cup")
     assert res.returncode == 2 and "append ':forward' or ':backward'" in res.stderr
 
 
@@ -105,7 +105,7 @@ def test_empty_file_and_existing_output(tmp_path):
 def _convert(capsys, src, root, task_map="0=duck_in_bowl"):
     from lerobot_ariel.dataset_tools.cli import main
 
-    code = main(["convert-roboverse", "--input", str(src), "--root", str(root), "--task-map", task_map])
+    code = main(["convert-roboverse", f"--input={src}", f"--dataset.root={root}", f"--task_map={task_map}"])
     return code, capsys.readouterr()
 
 
@@ -180,7 +180,7 @@ def _set_image(s, image):
         (lambda t: t["actions"].__setitem__((1, 2), np.nan), "trajectory 0: actions holds NaN or inf"),
         (lambda t: t.__setitem__("rewards", ["a"] * 5), "rewards has dtype <U1, expected numbers"),
         (lambda t: t["env_infos"].__setitem__(4, 0), "step 4: env_infos entry is a int, expected a dict"),
-        (lambda t: t["env_infos"].__setitem__(0, {"task_idx": "0"}), "step 0: has task_idx '0', not in --task-map"),
+        (lambda t: t["env_infos"].__setitem__(0, {"task_idx": "0"}), "step 0: has task_idx '0', not in --task_map"),
         (lambda t: t["observations"][2].__setitem__("state", np.full(10, np.inf)), "step 2: state holds NaN or inf"),
         (_set_image(1, np.full((48, 48, 3), 300.0)), "step 1: image values span [300, 300]; expected 0..255"),
         (_set_image(2, np.full((48, 48, 3), np.nan)), "trajectory 0 step 2: image holds NaN or inf"),

@@ -22,7 +22,7 @@ class ArielWidowXEnvConfig(EnvConfig):
     """The PyBullet WidowX 250 pick-and-place env.
 
     ``task`` is a task name from the registry (``duck_in_bowl``) or its description
-    (``"put the duck in the bowl"``); ``ariel-scripted-eval --list`` prints them all. Several tasks,
+    (``"put the duck in the bowl"``); ``ariel-scripted-eval --list=true`` prints them all. Several tasks,
     comma-separated, or a split (``train``, ``test``, ``all``: both directions) make lerobot-eval
     evaluate each task in turn and report it as its own group, named by the task.
     """

@@ -1,86 +1,77 @@
 """``ariel-collect``: reset-free scripted collection of multi-task prior data into a LeRobotDataset.
 
+    ariel-collect --dataset.root=data/prior [--tasks=train] [--trajectories_per_task=512] [--workers=2]
+
 Each forward task and its backward task are practised by the noisy scripted policy in one scene,
-switching direction on success, with an external reset every ``--external-reset-every``
+switching direction on success, with an external reset every ``--external_reset_every``
 trajectories; failed trajectories are kept. Tasks are split over ``--workers`` processes whose
 shards are merged into one dataset. Per-task success rates are printed at the end and stored in
 ``meta/ariel_collection.json``; the task table (direction, object, container, reverse task of each
 task string) in ``meta/ariel_tasks.json``.
 
 Killed or interrupted, the same command resumes: every finished trajectory is kept (in
-``.<root>.partial/`` beside ``--root``) and the final dataset is the uninterrupted run's, frame for frame.
+``.<root>.partial/`` beside ``--dataset.root``) and the final dataset is the uninterrupted run's, frame for frame.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import os
 import sys
-from pathlib import Path
+from dataclasses import dataclass, field
 
+from ..cli_common import DatasetArgs, UsageError, at_least, run, task_names
 from ..tasks import TaskError, default_registry
 
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ariel-collect", description=__doc__.splitlines()[0])
-    ap.add_argument("--repo-id", default="local/ariel_widowx_prior", help="dataset repo id (for the Hub later)")
-    ap.add_argument("--root", type=Path, required=True, help="where to write the dataset (must not exist; "
-                    "an interrupted run of the same command resumes)")
-    ap.add_argument("--tasks", default="train", help="'train' or comma-separated forward task names/descriptions")
-    ap.add_argument("--trajectories-per-task", type=int, default=512, help="per forward and per backward task")
-    ap.add_argument("--steps", type=int, default=30, help="steps per trajectory (paper: 30)")
-    ap.add_argument("--image-size", type=int, default=48, choices=(48, 64, 128))
-    ap.add_argument("--noise", type=float, default=0.1, help="std of the scripted policy's Gaussian action noise")
-    ap.add_argument("--external-reset-every", type=int, default=10, help="external reset every K trajectories")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="collection processes")
-    ap.add_argument("--video", action="store_true", help="store camera frames as video instead of images")
-    ap.add_argument(
-        "--no-images", action="store_true", help="state-only data (no camera frames): for state-based training, faster"
-    )
-    ap.add_argument(
-        "--no-align-yaw",
-        action="store_true",
-        help="the paper's scripted policy: never turn the gripper to the object's narrow side (fewer grasps)",
-    )
-    ap.add_argument(
-        "--wrong-place-prob",
-        type=float,
-        default=0.0,
-        help="fraction of trajectories that carry the object to the wrong place (sub-optimal data that "
-        "offline RL should improve on)",
-    )
-    ap.add_argument(
-        "--next-observations",
-        action="store_true",
-        help="also store the state after each action (observation.next_*): state-based lerobot-train then "
-        "reads (s, s') from one row, ~8x faster (--policy.next_observations=columns)",
-    )
-    ap.add_argument("--seed", type=int, default=0)
-    return ap
+PROG = "ariel-collect"
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+@dataclass
+class CollectConfig:
+    """What to collect, and how (the fields of lerobot_ariel.collect.CollectionConfig)."""
+
+    # --dataset.root: where to write the dataset (must not exist; an interrupted run of the same command resumes)
+    dataset: DatasetArgs = field(default_factory=DatasetArgs)
+    tasks: str = "train"  # forward tasks: a split (train, test, all) or comma-separated task names/descriptions
+    trajectories_per_task: int = 512  # per forward and per backward task
+    steps: int = 30  # steps per trajectory (paper: 30)
+    image_size: int = 48  # camera frame size in pixels: 48, 64 or 128
+    noise: float = 0.1  # std of the scripted policy's Gaussian action noise
+    external_reset_every: int = 10  # an external reset of the scene every K trajectories of a task pair
+    workers: int = os.cpu_count() or 1  # collection processes
+    seed: int = 0  # random seed (the same seed and flags give the same dataset)
+    use_videos: bool = False  # store camera frames as video instead of images
+    with_images: bool = True  # false: state-only data (no camera frames), for state-based training, faster
+    align_yaw: bool = True  # false: the paper's scripted policy, which never turns the gripper (fewer grasps)
+    # also store the state after each action (observation.next_*): state-based lerobot-train then reads (s, s')
+    # from one row, ~8x faster (--policy.next_observations=columns)
+    next_observations: bool = False
+    # fraction of trajectories that carry the object to the wrong place (sub-optimal data offline RL should beat)
+    wrong_place_prob: float = 0.0
+
+    def validate(self) -> None:
+        self.dataset.check()
+        at_least(1, trajectories_per_task=self.trajectories_per_task, steps=self.steps,
+                 external_reset_every=self.external_reset_every, workers=self.workers)  # fmt: skip
+        if self.image_size not in (48, 64, 128):
+            raise UsageError(f"--image_size must be 48, 64 or 128, not {self.image_size}")
+        if not 0.0 <= self.wrong_place_prob <= 1.0:
+            raise UsageError("--wrong_place_prob must be in [0, 1]")
+
+
+def collect_command(args: CollectConfig) -> int:
     from ..collect import CollectionConfig, collect
 
-    for name in ("trajectories_per_task", "steps", "external_reset_every", "workers"):
-        if getattr(args, name) < 1:
-            print(f"ariel-collect: error: --{name.replace('_', '-')} must be at least 1", file=sys.stderr)
-            return 2
-    if not 0.0 <= args.wrong_place_prob <= 1.0:
-        print("ariel-collect: error: --wrong-place-prob must be in [0, 1]", file=sys.stderr)
-        return 2
     registry = default_registry()
-    tasks = registry.names(split="train", direction="forward") if args.tasks == "train" else args.tasks.split(",")
+    tasks = task_names(args.tasks, registry, forward_only=True)
     import datasets
 
     datasets.disable_progress_bars()
     logging.getLogger("lerobot").setLevel(logging.WARNING)
     cfg = CollectionConfig(
-        repo_id=args.repo_id,
-        root=args.root,
-        tasks=[t.strip() for t in tasks],
+        repo_id=args.dataset.repo_id,
+        root=args.dataset.root,
+        tasks=tasks,
         trajectories_per_task=args.trajectories_per_task,
         steps=args.steps,
         image_size=args.image_size,
@@ -88,17 +79,13 @@ def main(argv: list[str] | None = None) -> int:
         external_reset_every=args.external_reset_every,
         workers=args.workers,
         seed=args.seed,
-        use_videos=args.video,
-        with_images=not args.no_images,
-        align_yaw=not args.no_align_yaw,
+        use_videos=args.use_videos,
+        with_images=args.with_images,
+        align_yaw=args.align_yaw,
         next_observations=args.next_observations,
         wrong_place_prob=args.wrong_place_prob,
     )
-    try:
-        report = collect(cfg)
-    except (TaskError, FileExistsError) as e:
-        print(f"ariel-collect: error: {e}", file=sys.stderr)
-        return 2
+    report = collect(cfg)
     print("\n| task | direction | trajectories | success rate |\n|---|---|---:|---:|")
     for name, stats in report.per_task.items():
         t = registry.tasks[name]
@@ -108,9 +95,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"| mean | | {total} | {mean:.2f} |")
     print(
         f"\n{report.frames} frames in {report.seconds:.0f} s ({report.frames / report.seconds:.0f} frames/s), "
-        f"{report.external_resets} external resets; dataset at {args.root}"
+        f"{report.external_resets} external resets; dataset at {args.dataset.root}"
     )
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(PROG, CollectConfig, collect_command, argv, __doc__, errors=(TaskError, FileExistsError))
 
 
 if __name__ == "__main__":

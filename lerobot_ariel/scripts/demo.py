@@ -2,55 +2,59 @@
 
 The robot alternates between the forward task and its reverse (backward) task with only arm
 resets in between, by the reset-free rule that collection and fine-tuning follow (``practice.py``).
+
+    ariel-demo --task=duck_in_bowl --trials=6 --external_reset_every=80 --output=outputs/demo/duck.gif
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 from tqdm import tqdm
 
+from ..cli_common import UsageError, at_least, run
 from ..dataset_schema import FORWARD
 from ..practice import ResetFreeRule, SimTrialEnv
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from ..tasks import TaskError, default_registry
 
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ariel-demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--task", default="duck_in_bowl", help="forward or backward task name or description")
-    ap.add_argument("--trials", type=int, default=6, help="trials (trajectories) to run")
-    ap.add_argument("--steps", type=int, default=30, help="steps per trial")
-    ap.add_argument("--reset-every", type=int, default=80, help="external reset every N trials")
-    ap.add_argument("--noise", type=float, default=0.1, help="std of the scripted policy's action noise")
-    ap.add_argument("--size", type=int, default=256, help="video frame size in pixels")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--output", type=Path, default=Path("outputs/demo/scripted_reset_free.gif"), help=".gif or .mp4")
-    return ap
+PROG = "ariel-demo"
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.output.suffix not in (".gif", ".mp4"):
-        print(f"ariel-demo: error: --output must end in .gif or .mp4, got {args.output}", file=sys.stderr)
-        return 2
-    if args.trials < 1 or args.steps < 1 or args.reset_every < 1:
-        print("ariel-demo: error: --trials, --steps and --reset-every must be at least 1", file=sys.stderr)
-        return 2
+@dataclass
+class DemoConfig:
+    """What to practise and where to save it."""
+
+    task: str = "duck_in_bowl"  # forward or backward task, by name or description
+    trials: int = 6  # trials (trajectories) to run
+    steps: int = 30  # steps per trial
+    external_reset_every: int = 80  # an external reset of the scene every N trials
+    noise: float = 0.1  # std of the scripted policy's Gaussian action noise
+    render_size: int = 256  # video frame size in pixels
+    seed: int = 0  # random seed
+    output: Path = Path("outputs/demo/scripted_reset_free.gif")  # the video: .gif or .mp4
+
+    def validate(self) -> None:
+        if self.output.suffix not in (".gif", ".mp4"):
+            raise UsageError(f"--output must end in .gif or .mp4, got {self.output}")
+        at_least(1, trials=self.trials, steps=self.steps, external_reset_every=self.external_reset_every,
+                 render_size=self.render_size)  # fmt: skip
+
+
+def demo(args: DemoConfig) -> int:
     try:
         task = default_registry().get(args.task)
         forward = task.name if task.direction == FORWARD else task.reverse
-        world = SimTrialEnv(forward, obs_type="state", seed=None, render_size=args.size)
+        world = SimTrialEnv(forward, obs_type="state", seed=None, render_size=args.render_size)
     except (TaskError, ValueError) as e:
-        print(f"ariel-demo: error: {e}", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
     env = world.env
     policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=args.noise), seed=args.seed)
-    rule = ResetFreeRule(args.reset_every)
+    rule = ResetFreeRule(args.external_reset_every)
     frames: list[np.ndarray] = []
     outcomes = []
     direction = task.direction
@@ -80,6 +84,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{sum(ok for _, ok in outcomes)}/{len(outcomes)} trials succeeded, external resets: {env.external_resets}")
     print(f"wrote {len(frames)} frames to {args.output}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(PROG, DemoConfig, demo, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -1,21 +1,27 @@
 """``ariel-scripted-eval``: success rate of the scripted policy per task, with and without noise.
 
 Prints a markdown table (the README's task table comes from it) and optionally writes JSON.
+
+    ariel-scripted-eval --tasks=all --episodes=50 --noise=0,0.1 [--output=outputs/scripted.json]
+    ariel-scripted-eval --list=true
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from ..cli_common import UsageError, at_least, run, task_names
 from ..envs.widowx_env import WidowXPickPlaceEnv
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from ..tasks import TaskError, TaskRegistry, default_registry
+
+PROG = "ariel-scripted-eval"
 
 
 def scripted_success_rate(
@@ -39,40 +45,37 @@ def scripted_success_rate(
     return successes / episodes
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ariel-scripted-eval", description=__doc__.splitlines()[0])
-    ap.add_argument("--tasks", default="train", help="'train', 'test', 'all' or comma-separated task names")
-    ap.add_argument("--episodes", type=int, default=50, help="episodes per task and noise level")
-    ap.add_argument("--steps", type=int, default=30, help="steps per episode (the paper's prior data: 30)")
-    ap.add_argument("--noise", default="0,0.1", help="comma-separated noise levels (std of the Gaussian)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--registry", type=Path, default=None, help="a task registry YAML (default: the bundled one)")
-    ap.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
-    ap.add_argument("--list", action="store_true", help="list the tasks and exit")
-    return ap
+@dataclass
+class ScriptedEvalConfig:
+    """Which tasks, how many episodes, which noise levels."""
+
+    tasks: str = "train"  # a split (train, test, all) or comma-separated task names/descriptions
+    episodes: int = 50  # episodes per task and noise level
+    steps: int = 30  # steps per episode (the paper's prior data: 30)
+    noise: str = "0,0.1"  # comma-separated noise levels (std of the Gaussian action noise)
+    seed: int = 0  # random seed: episode i starts from layout seed + i
+    registry: Path | None = None  # a task registry YAML (none: the bundled one)
+    output: Path | None = None  # also write the figures to this JSON file
+    list: bool = False  # true: list the tasks and exit
+
+    def validate(self) -> None:
+        at_least(1, episodes=self.episodes, steps=self.steps)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def scripted_eval(args: ScriptedEvalConfig) -> int:
     try:
         registry = TaskRegistry.from_file(args.registry) if args.registry else default_registry()
         if args.list:
             for t in registry.tasks.values():
                 print(f"{t.name:28s} {t.direction:8s} {t.split:5s} {t.description}")
             return 0
-        if args.tasks in ("train", "test"):
-            tasks = registry.names(split=args.tasks)
-        elif args.tasks == "all":
-            tasks = registry.names()
-        else:
-            tasks = [registry.get(t.strip()).name for t in args.tasks.split(",")]
-        noises = [float(x) for x in args.noise.split(",")]
+        tasks = task_names(args.tasks, registry)
     except (TaskError, ValueError) as e:
-        print(f"ariel-scripted-eval: error: {e}", file=sys.stderr)
-        return 2
-    if args.episodes < 1 or args.steps < 1:
-        print("ariel-scripted-eval: error: --episodes and --steps must be at least 1", file=sys.stderr)
-        return 2
+        raise UsageError(str(e)) from None
+    try:
+        noises = [float(x) for x in str(args.noise).split(",")]
+    except ValueError:
+        raise UsageError(f"--noise must be comma-separated numbers, got {args.noise!r}") from None
     results: dict[str, dict[str, float]] = {}
     with tqdm(total=len(tasks) * len(noises), desc="scripted policy", unit="task") as bar:
         for name in tasks:
@@ -92,10 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     means = " | ".join(f"**{np.mean([results[t][str(n)] for t in tasks]):.2f}**" for n in noises)
     print(f"| mean | | | | {means} |")
     print(f"\n{args.episodes} episodes per cell, {args.steps} steps each, seed {args.seed}.")
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"episodes": args.episodes, "steps": args.steps, "results": results}, indent=2))
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        figures = {"episodes": args.episodes, "steps": args.steps, "results": results}
+        args.output.write_text(json.dumps(figures, indent=2))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(PROG, ScriptedEvalConfig, scripted_eval, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -65,8 +65,7 @@ class ARIELConfig(PreTrainedConfig):
     hidden_dims: list[int] = field(default_factory=lambda: [1024, 512, 256])  # CNN's fully connected part
     mlp_hidden_dims: list[int] = field(default_factory=lambda: [256, 256, 256])
     crop_pad: int = 4  # random-crop augmentation in training passes; 0 turns it off
-    # Normalised state inputs are clipped to this range so an unseen value cannot blow up the nets.
-    state_clip: float = 10.0
+    state_clip: float = 10.0  # normalised state inputs clipped to +-this: an unseen value cannot blow up the nets
 
     # AWAC (paper's hyperparameter table)
     discount: float = 0.9666
@@ -80,19 +79,13 @@ class ARIELConfig(PreTrainedConfig):
     alpha: float = 0.0  # entropy bonus in the target; the paper uses none
     target_reduce: str = "mean"  # "mean" of both target critics (paper/original) or "min" (rlkit)
     mask_terminals: bool = False  # the original never masks: its env does not end episodes
-    # Rewards lie in reward_range (sparse 0/1), so a discounted return lies in reward_range / (1 - discount);
-    # clip_target clamps the Bellman target there. Not in the paper: without it the critics' overestimation
-    # of the actor's out-of-data actions fed on itself on our scripted data (mean Q 16,599 after 5k updates).
-    clip_target: bool = True
+    clip_target: bool = True  # Bellman target clamped to reward_range / (1 - discount); not in the paper (RESULTS.md)
     reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
-    # The original does not clip. lerobot-train clips one joint norm over actor and critics, which
-    # couples their updates: leave it at 0 unless you need it.
-    grad_clip_norm: float = 0.0
+    grad_clip_norm: float = 0.0  # the original does not clip; lerobot-train's joint norm couples actor and critics
 
-    # Where s' comes from: "delta" (LeRobot's delta indices: every observation key holds [s, s']) or
-    # "columns" (observation.next_* columns, ariel-collect --next_observations=true; state-only policies):
-    # one dataset row per sample instead of three queries, ~8x faster loading on CPU.
+    # s' from LeRobot's delta indices ("delta") or from observation.next_* columns ("columns", state-only data:
+    # one row per sample, ~8x faster loading on CPU, README "The ariel policy")
     next_observations: str = "delta"
 
     # Action selection: the mean by default (evaluation); sampling for exploration.
