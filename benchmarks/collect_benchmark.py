@@ -23,7 +23,8 @@ def bare_writer_rate(src_root: Path, repo_id: str, max_episodes: int) -> tuple[i
     import datasets
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_ariel.dataset_schema import FPS, SIM_ROBOT_TYPE as ROBOT_TYPE
+    from lerobot_ariel.dataset_schema import FPS
+    from lerobot_ariel.dataset_schema import SIM_ROBOT_TYPE as ROBOT_TYPE
 
     datasets.disable_progress_bars()
     src = LeRobotDataset(repo_id, root=src_root)
@@ -86,8 +87,8 @@ def main() -> None:
     tmp = None
     root = args.root
     if root is None:
-        from lerobot_ariel.collect import CollectionConfig, check_tasks, collect
         from lerobot_ariel.cli_common import task_names
+        from lerobot_ariel.collect import CollectionConfig, check_tasks, collect
         from lerobot_ariel.tasks import default_registry
 
         tmp = Path(tempfile.mkdtemp())

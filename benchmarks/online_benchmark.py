@@ -114,8 +114,8 @@ def main():
     import datasets
 
     import lerobot_ariel  # noqa: F401
-    from lerobot_ariel.collect import check_tasks
     from lerobot_ariel.cli_common import task_names
+    from lerobot_ariel.collect import check_tasks
     from lerobot_ariel.tasks import default_registry
 
     datasets.disable_progress_bars()

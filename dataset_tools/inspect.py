@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_ariel.dataset_schema import DONE, REWARD
-from lerobot_ariel.task_table import TaskTableError, read_task_table
 from lerobot_ariel.errors import ArielError
+from lerobot_ariel.task_table import TaskTableError, read_task_table
 
 
 class DatasetError(ArielError):

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_ariel.dataset_schema import DONE, REWARD
+from lerobot_ariel.dataset_schema import DONE, ENV_TO_FEATURE, REWARD
 
 from .inspect import DatasetError
 from .task_rows import task_row
 from .writing import new_dataset
 
 TERMINATED = "next.terminated"
-KNOWN = {"agent_pos": "observation.state", "environment_state": "observation.environment_state"}
+KNOWN = ENV_TO_FEATURE  # gym-hil/LeRobot observation names, as our env uses them
 
 
 def _flatten(obs, prefix: str = "") -> dict[str, np.ndarray]:

@@ -21,25 +21,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
 from .dataset_schema import (
     BACKWARD,
     CAMERA,
-    DONE,
     ENV_STATE,
     FORWARD,
     FPS,
     NEXT_STATE_KEYS,
-    REWARD,
     SIM_ROBOT_TYPE,
     STATE,
     features,
     image_key,
     other_direction,
 )
-from .task_table import write_task_table
+from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
 from .practice import ResetFreeRule, SimTrialEnv, rollout
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
+from .task_table import write_task_table
 from .tasks import TaskError, default_registry
 
 _PARTIAL = ".partial"  # a trajectory file still being written

@@ -9,10 +9,10 @@ import sys
 import pytest
 import torch
 from _cli import without_torchcodec_noise
+from lerobot_ariel.dataset_tools.inspect import DatasetError
 
 import lerobot_ariel
 from lerobot_ariel import errors
-from lerobot_ariel.dataset_tools.inspect import DatasetError
 from lerobot_ariel.policies.ariel import ARIELConfigError, UnknownTaskError
 from lerobot_ariel.tasks import TaskError
 

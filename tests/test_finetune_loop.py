@@ -81,8 +81,8 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
 
 
 def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_path):
-    from lerobot_ariel.online.finetune import FinetuneError, Finetuner
     from lerobot_ariel.dataset_schema import TASK_EMBEDDING
+    from lerobot_ariel.online.finetune import FinetuneError, Finetuner
     from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
 
     _, policy_dir = offline

@@ -207,7 +207,6 @@ def test_push_and_pull_keep_the_task_table(edited, tmp_path, monkeypatch, capsys
     import lerobot.datasets.lerobot_dataset as lds
     from huggingface_hub import DatasetCard
     from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
-
     from lerobot_ariel.dataset_tools.push import push
 
     hub = _Hub(tmp_path / "hub")

@@ -1,8 +1,8 @@
 """ARIEL's online phase: autonomous, reset-free fine-tuning (Algorithm 1) and what it runs on."""
 
+from ..practice import SimTrialEnv, TrialEnv
 from .cem import CEMSettings, TaskEmbeddingCEM
 from .config import DatasetSpec, FinetuneConfig
-from ..practice import SimTrialEnv, TrialEnv
 from .trial_env import RewardSource, RobotTrialEnv
 
 __all__ = [

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset_txn import DatasetTransaction
 from ..dataset_schema import DONE, FPS, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING, features
+from ..dataset_txn import DatasetTransaction
 from ..task_table import TASK_TABLE_FILE
 
 DIRECTION = "direction"  # 0 forward, 1 backward

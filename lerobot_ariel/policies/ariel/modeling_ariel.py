@@ -25,8 +25,8 @@ from lerobot.utils.constants import ACTION, DONE, REWARD
 from torch import Tensor, nn
 
 from ...dataset_schema import next_key
-from ...task_table import TaskTableError, read_task_table
 from ...errors import ArielError
+from ...task_table import TaskTableError, read_task_table
 from . import awac_losses as L
 from .configuration_ariel import TASK_EMBEDDING, ARIELConfig, ARIELConfigError
 from .networks import ConvEncoder, GaussianActor, ObservationNet
