@@ -35,7 +35,14 @@ stamp=.venv/.ariel-install-stamp
 want=$(cat pyproject.toml configs/constraints.txt | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "installing lerobot-ariel and its pinned dependencies into .venv (a fresh machine takes ~6 minutes)"
-  .venv/bin/python -m pip install --quiet --upgrade pip
-  .venv/bin/python -m pip install --quiet -c configs/constraints.txt -e ".[dev]"
+  # pip's and setuptools' notices (e.g. setuptools' note on every editable install) go to the log; on failure
+  # its end is printed
+  log=.venv/install.log
+  if ! { .venv/bin/python -m pip install --quiet --upgrade pip &&
+         .venv/bin/python -m pip install --quiet -c configs/constraints.txt -e ".[dev]"; } > "$log" 2>&1; then
+    tail -n 40 "$log" >&2
+    echo "error: the install failed (full log: $log)" >&2
+    exit 1
+  fi
   echo "$want" > "$stamp"
 fi
