@@ -55,15 +55,33 @@ def _wants_traceback() -> bool:
     return os.environ.get(TRACEBACK_ENV, "").strip().lower() not in ("", "0", "false", "no")
 
 
+# Policy options that older checkpoints' config.json may still hold (removed: measured not to help, see
+# benchmarks/RESULTS.md); draccus refuses unknown fields with a traceback.
+REMOVED_POLICY_OPTIONS = ("mc_return_bound", "mc_advantage", "batch_size_per_task", "meta_batch_size")
+
+
+def removed_options_hint(exc: BaseException) -> str | None:
+    """What to do when a checkpoint written by an older lerobot-ariel names options that no longer exist."""
+    text = str(exc)
+    if "not valid for ARIELConfig" not in text:
+        return None
+    names = [n for n in REMOVED_POLICY_OPTIONS if f"`{n}`" in text]
+    if not names:
+        return None
+    return (f"the policy's config.json holds options lerobot-ariel no longer has ({', '.join(names)}: measured "
+            "not to help, see benchmarks/RESULTS.md): delete those keys from the checkpoint's config.json")
+
+
 def _excepthook(exc_type, exc, tb) -> None:
     # Not for KeyboardInterrupt and the like, even when one arrives while handling our error.
     ours = issubclass(exc_type, Exception) and not _wants_traceback()
     err = find_ariel_error(exc) if ours else None
-    if err is None:
+    message = one_line(err) if err is not None else (removed_options_hint(exc) if ours else None)
+    if message is None:
         _excepthook.previous(exc_type, exc, tb)
         return
     sys.stdout.flush()  # LeRobot's log lines first, the error last
-    sys.stderr.write(f"{_program()}: error: {one_line(err)}\n")
+    sys.stderr.write(f"{_program()}: error: {message}\n")
     sys.stderr.flush()
 
 

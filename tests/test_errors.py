@@ -127,3 +127,21 @@ def test_in_a_real_process(traceback):
         assert "Traceback (most recent call last)" in err and "ArielError: what to fix" in err
     else:
         assert "Traceback" not in err and err.strip().splitlines()[-1] == "python: error: what to fix"
+
+
+def test_a_checkpoint_with_removed_options_is_one_line_saying_what_to_delete(tmp_path):
+    """lerobot-eval (or ariel-finetune) on a checkpoint written before options were removed: no traceback."""
+    import json
+
+    from lerobot_ariel.policies.ariel import ARIELConfig
+
+    ckpt = tmp_path / "old_checkpoint"
+    ARIELConfig(device="cpu", encoder="mlp").save_pretrained(ckpt)
+    config = json.loads((ckpt / "config.json").read_text())
+    (ckpt / "config.json").write_text(json.dumps({**config, "mc_return_bound": False, "meta_batch_size": 8}))
+    code = ("import lerobot_ariel; from lerobot.configs.policies import PreTrainedConfig as C; "
+            f"C.from_pretrained({str(ckpt)!r})")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    last = without_torchcodec_noise(res.stderr).strip().splitlines()[-1]
+    assert res.returncode == 1 and "Traceback" not in without_torchcodec_noise(res.stderr)
+    assert "mc_return_bound, meta_batch_size" in last and "delete those keys" in last
