@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from lerobot_ariel.dataset_txn import atomic_write_text
 from lerobot_ariel.task_table import TASK_TABLE_FILE, read_task_table, stored_task_table
 
 from .inspect import DatasetError, load, summary_table, validate
@@ -53,7 +54,8 @@ def push(root: Path, repo_id: str, private: bool = False, license: str = "apache
     # goes up rebuilt from the registry, so a pull (which fetches meta/) brings it back
     table = read_task_table(ds.root, list(ds.meta.tasks.index))
     if stored_task_table(ds.root) != table:
-        (Path(ds.root) / TASK_TABLE_FILE).write_text(json.dumps(table, indent=2, sort_keys=True))
+        # atomic: killed mid-write, the dataset keeps the table it had (a user's own rows included)
+        atomic_write_text(Path(ds.root) / TASK_TABLE_FILE, json.dumps(table, indent=2, sort_keys=True))
     try:
         ds.push_to_hub(
             branch=branch,
