@@ -52,6 +52,10 @@ class ARIELConfig(PreTrainedConfig):
     # Continuous task vectors for tasks outside ``tasks`` (written by ariel-finetune: the forward and backward
     # embeddings it found for a new task), so lerobot-eval can run the fine-tuned policy on them by name.
     task_embeddings: dict[str, list[float]] = field(default_factory=dict)
+    # Task strings appended to the dataset's tasks with no data of their own: one-hot indices left unused
+    # offline, which the Multi-task RL and R3L baselines fine-tune online (the paper's appendix: "two
+    # additional one-hot task indices"). Their directions come from the task registry.
+    extra_tasks: list[str] = field(default_factory=list)
 
     # Encoder. "cnn": the paper's CNN on one camera (+ robot state when use_robot_state); "mlp": robot
     # state + environment state (object poses), for state-only training.
@@ -117,6 +121,8 @@ class ARIELConfig(PreTrainedConfig):
             raise ARIELConfigError("policy.pool_sizes needs one entry per conv layer (policy.conv_channels)")
         if self.task_directions and len(self.task_directions) != len(self.tasks):
             raise ARIELConfigError("policy.task_directions needs one entry per task in policy.tasks")
+        if len(set(self.extra_tasks)) != len(self.extra_tasks):
+            raise ARIELConfigError("policy.extra_tasks has duplicates")
         if len(set(self.tasks)) != len(self.tasks):
             raise ARIELConfigError("policy.tasks has duplicates")
         bad = [t for t, z in self.task_embeddings.items() if self.tasks and len(z) != len(self.tasks)]

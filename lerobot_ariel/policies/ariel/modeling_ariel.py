@@ -10,6 +10,11 @@ Batches come from lerobot-train with ``observation_delta_indices = [0, 1]``: eve
 (s, s'). Transitions whose s' is padding (the last frame of an episode: the next frame belongs to another
 trajectory) are left out of the critic loss; the policy loss uses every frame.
 
+Under data-parallel training (``accelerate launch --num_processes N lerobot-train ...``: DDP, one shard of
+the batch per process, gradients averaged over the processes) the losses are still the whole batch's: the
+AWAC softmax's normaliser and the critic loss's count of transitions with an s' are summed over the
+processes, so N processes of batch B make the same update as one process of batch N x B.
+
 Data with NaN or inf is refused, not trained on: the dataset's statistics when the policy is made for it,
 and every batch in ``forward`` (one non-finite value would make every weight NaN within a step).
 """
@@ -173,15 +178,17 @@ class ARIELPolicy(PreTrainedPolicy):
             v1 = self.q1.head(None if f1 is None else f1.detach(), mean_in).squeeze(-1)
             v2 = self.q2.head(None if f2 is None else f2.detach(), mean_in).squeeze(-1)
             adv = L.advantage(q1.detach(), q2.detach(), v1, v2)
-            weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
+            weights, weight_max, weights_sq_sum, n, valid_share, world = self._whole_batch(adv, valid)
+        # This shard's part of the whole batch's losses, times the process count as DDP averages the gradients
+        # (one process: world = valid_share = 1, the losses as they are).
+        critic_loss = critic_loss * (world * valid_share)
         log_prob = L.gaussian_log_prob(action, mean, log_std)
-        policy_loss = L.policy_loss(log_prob, weights)
+        policy_loss = world * L.policy_loss(log_prob, weights)  # sum over the shard of w * -log pi
         if anchor is not None and anchor_weight:
             with torch.no_grad():
                 anchor_mean, _ = anchor(image, flat)
             policy_loss = policy_loss - anchor_weight * L.gaussian_log_prob(anchor_mean, mean, log_std).mean()
 
-        n = weights.numel()
         finite_keys, finite = self._finite_inputs(batch)
         names = ["critic_loss", "policy_loss", "q1", "q2", "q_target", "advantage", "advantage_std", "weight_max",
                  "weight_ess", "log_prob", "action_std", "reward", "valid_next"]  # fmt: skip
@@ -193,9 +200,9 @@ class ARIELPolicy(PreTrainedPolicy):
                 q2.detach().mean(),
                 target.mean(),
                 adv.mean(),
-                adv.std() if n > 1 else torch.zeros((), device=adv.device),
-                weights.max() * n,  # relative to the uniform weight 1/N
-                1.0 / (weights**2).sum() / n,  # effective sample size / N
+                adv.std() if adv.numel() > 1 else torch.zeros((), device=adv.device),
+                weight_max * n,  # relative to the uniform weight 1/N (N: the whole batch)
+                1.0 / weights_sq_sum / n,  # effective sample size / N
                 log_prob.detach().mean(),
                 log_std.detach().exp().mean(),
                 reward.mean(),
@@ -211,6 +218,35 @@ class ARIELPolicy(PreTrainedPolicy):
                 )
         info = dict(zip(names, values[: len(names)], strict=True))
         return critic_loss + policy_loss, info
+
+    def _whole_batch(self, adv: Tensor, valid: Tensor):
+        """AWAC's weights for this process's samples, a softmax over the whole batch, and what the losses need
+        of the whole batch: (weights, the whole batch's largest weight and sum of squared weights, whole batch
+        size, this shard's share of the transitions with an s', process count).
+
+        In training under an initialised process group of several processes (lerobot-train through
+        ``accelerate launch``: every process runs this forward at every step, on its own shard of the batch)
+        the softmax's max and the sums are reduced over the processes: two collectives of a few scalars, no
+        device sync. Otherwise (one process, or evaluation) the batch at hand is the whole batch."""
+        cfg = self.config
+        dist = torch.distributed
+        world = dist.get_world_size() if self.training and dist.is_available() and dist.is_initialized() else 1
+        if world == 1:
+            weights = L.awac_weights(adv, cfg.beta, cfg.clip_score)
+            return weights, weights.max(), (weights**2).sum(), weights.numel(), 1.0, 1
+        score = adv if cfg.clip_score is None else torch.clamp(adv, max=cfg.clip_score)
+        score = score.reshape(-1) / cfg.beta
+        top = score.max()
+        dist.all_reduce(top, op=dist.ReduceOp.MAX)
+        e = torch.exp(score - top)
+        n_valid = valid.float().sum()
+        total = torch.stack([e.sum(), (e**2).sum(), torch.ones_like(top) * e.numel(), n_valid])
+        dist.all_reduce(total)
+        weights = (e / total[0]).reshape(adv.shape)
+        # L.critic_loss divides by max(count, 1): its shard mean times this is the shard's part of the whole mean
+        valid_share = n_valid.clamp(min=1.0) / total[3].clamp(min=1.0)
+        # the largest score is the reduced max, exp(0) = 1: the largest weight is 1 / the normaliser
+        return weights, 1.0 / total[0], total[1] / total[0] ** 2, total[2], valid_share, world
 
     def _finite_inputs(self, batch: dict) -> tuple[list[str], Tensor]:
         """The batch's numeric inputs and, as one tensor (no device sync), whether each is finite (1.0).
@@ -250,11 +286,11 @@ class ARIELPolicy(PreTrainedPolicy):
         if isinstance(tasks, str):
             tasks = [tasks]
         rows = []
-        for t in tasks:
-            if t in self._task_index:
-                rows.append(self._one_hot[self._task_index[t]])
-            elif t in self.config.task_embeddings:
+        for t in tasks:  # a fine-tuned embedding wins over the one-hot of an index reserved offline (extra_tasks)
+            if t in self.config.task_embeddings:
                 rows.append(torch.tensor(self.config.task_embeddings[t], dtype=torch.float32))
+            elif t in self._task_index:
+                rows.append(self._one_hot[self._task_index[t]])
             else:
                 known = "; ".join([*self.config.tasks, *self.config.task_embeddings])
                 raise UnknownTaskError(f"unknown task {t!r}: this policy knows {known}")
@@ -383,13 +419,14 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
             )
     tasks = [t for t, _ in sorted(meta.tasks["task_index"].items(), key=lambda kv: kv[1])]
     if not config.tasks:
-        config.tasks = tasks
+        config.tasks = [*tasks, *[t for t in config.extra_tasks if t not in tasks]]
         try:  # meta/ariel_tasks.json, or the registry for registry tasks (LeRobot's edit tools drop the file)
             table = read_task_table(meta.root, tasks)
         except TaskTableError:  # some task neither in a table nor in the registry: directions unknown
             table = {}
-        if table and all(t in table for t in tasks):
-            config.task_directions = [table[t]["direction"] for t in tasks]
+        table = {**table, **_registry_directions(config.tasks)}
+        if all(t in table for t in config.tasks):
+            config.task_directions = [table[t]["direction"] for t in config.tasks]
         return
     unknown = [t for t in tasks if t not in config.tasks]
     if unknown:
@@ -397,3 +434,16 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
             f"dataset {meta.repo_id} has tasks the policy does not know: {'; '.join(unknown)} "
             f"(policy.tasks: {'; '.join(config.tasks)})"
         )
+
+
+def _registry_directions(tasks: list[str]) -> dict:
+    """{description: {"direction": ...}} for the tasks the default registry knows (extra tasks have no table)."""
+    from ...tasks import TaskError, default_registry
+
+    reg, out = default_registry(), {}
+    for t in tasks:
+        try:
+            out[t] = {"direction": reg.get(t).direction}
+        except TaskError:
+            pass
+    return out
