@@ -65,3 +65,23 @@ def offline_images(tmp_path_factory):
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
     return data, out / "checkpoints" / "last" / "pretrained_model"
+
+
+@pytest.fixture(scope="session")
+def offline_reserved(offline, tmp_path_factory):
+    """The ``offline`` prior data and an ariel policy trained on it (2 steps) with the held-out duck_in_box pair's
+    two task strings reserved as unused indices (--policy.extra_tasks), as the Multi-task RL and R3L baselines
+    need: (data, pretrained_model)."""
+    from _cli import run_cli
+
+    data, _ = offline
+    out = tmp_path_factory.mktemp("reserved") / "train"
+    res = run_cli(
+        "lerobot-train", "--policy.type=ariel", "--policy.device=cpu", "--policy.push_to_hub=false",
+        "--policy.encoder=mlp", "--policy.mlp_hidden_dims=[32,32]", "--num_workers=0", "--wandb.enable=false",
+        '--policy.extra_tasks=["put the duck in the box","take the duck out of the box"]',
+        "--batch_size=8", "--steps=2", "--save_freq=2", "--dataset.repo_id=local/ft_prior", f"--dataset.root={data}",
+        f"--output_dir={out}",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    return data, out / "checkpoints" / "last" / "pretrained_model"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..dataset_schema import ACTION, DONE, REWARD, TASK_EMBEDDING, next_key
+from ..dataset_schema import ACTION, BACKWARD, DONE, REWARD, TASK_EMBEDDING, next_key
 from ..replay import TransitionStore
 
 META_BATCH_TASKS = 8  # prior batches: 8 tasks per batch, as the original code samples
@@ -77,14 +77,19 @@ class OnlineBuffer:
         self._arrays["backward"][sl] = backward
         self.size += n
 
-    def transition_indices(self) -> np.ndarray:
-        """Frames that have a successor in their trajectory, in insertion order."""
-        return np.flatnonzero(self._arrays["has_next"][: self.size])
+    def transition_indices(self, where: str | None = None) -> np.ndarray:
+        """Frames that have a successor in their trajectory, in insertion order; ``where``: only those of
+        "forward" or "backward" trials."""
+        ok = self._arrays["has_next"][: self.size]
+        if where is not None:
+            backward = self._arrays["backward"][: self.size]
+            ok = ok & (backward if where == BACKWARD else ~backward)
+        return np.flatnonzero(ok)
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        pool = self.transition_indices()
+    def sample(self, batch_size: int, rng: np.random.Generator, where: str | None = None) -> dict[str, np.ndarray]:
+        pool = self.transition_indices(where)
         if len(pool) == 0:
-            raise ValueError("the online buffer holds no transitions yet")
+            raise ValueError(f"the online buffer holds no {where + ' ' if where else ''}transitions yet")
         return self.gather(pool[rng.integers(0, len(pool), batch_size)])
 
     def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:

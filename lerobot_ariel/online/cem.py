@@ -130,3 +130,34 @@ def _full_covariances(gmm) -> np.ndarray:
     if gmm.covariance_type == "diag":
         return np.stack([np.diag(c) for c in cov])
     return np.stack([np.eye(d) * c for c in cov])  # spherical
+
+
+class FixedTaskEmbedding:
+    """One task vector, never refitted: the Multi-task RL baseline (and the oracle and from-scratch runs),
+    which fine-tune a fixed task index instead of searching over z. The same interface as the CEM."""
+
+    def __init__(self, name: str, z: np.ndarray):
+        self.name = name
+        self.z = np.asarray(z, dtype=np.float32).reshape(-1)
+        self.dim = len(self.z)
+        self.trajectories = 0
+        self.refits = 0
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.z.copy()
+
+    def record(self, z: np.ndarray, success: bool) -> bool:
+        self.trajectories += 1
+        return False
+
+    def deployed(self) -> np.ndarray:
+        return self.z.copy()
+
+    def state_dict(self) -> dict:
+        return {"name": self.name, "dim": self.dim, "fixed": self.z.tolist(), "trajectories": self.trajectories}
+
+    def load_state_dict(self, state: dict) -> None:
+        if "fixed" not in state:
+            raise ValueError(f"{self.name}: the run was written with a CEM over z, not a fixed task vector")
+        self.z = np.asarray(state["fixed"], np.float32)
+        self.trajectories = int(state["trajectories"])

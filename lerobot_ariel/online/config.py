@@ -30,6 +30,15 @@ class DatasetSpec:
 
 
 REWARD_SOURCES = ("auto", "label", "classifier", "sim")
+# How the loop chooses z and who runs the backward trials; every baseline of the paper is one of these plus
+# data and reset settings (README "Baselines"): "ariel" CEM over z for both directions; "fixed_task" one
+# task vector per direction, never searched (Multi-task RL on reserved --policy.extra_tasks, the oracle
+# and target-data-only on the target's own data, AWAC from scratch); "r3l" a fixed forward task vector
+# and, every other trial, a perturbation controller rewarded by RND novelty (online/r3l.py).
+METHODS = ("ariel", "fixed_task", "r3l")
+# The online updates' stabilisers (neither is in the paper; RESULTS.md "update stability", "actor anchor"):
+# on by default, off with --preset=paper (the paper's algorithm as written). An explicit flag wins.
+PRESETS = {"default": {"actor_anchor": 1.0, "actor_ema": 0.005}, "paper": {"actor_anchor": 0.0, "actor_ema": 0.0}}
 ROBOT_TYPES = ("widowx", "widowx_sim")
 
 
@@ -62,6 +71,12 @@ class FinetuneConfig:
     output_dir: Path | None = None  # online data, checkpoints, metrics, plots, final policy
     resume: bool = False  # go on with the run in output_dir (starts it if it never began)
 
+    method: str = "ariel"  # "ariel", "fixed_task" or "r3l" (METHODS above)
+    # the offline checkpoint gives only the architecture, task list and normalisation: weights start afresh,
+    # no prior data is replayed (the "AWAC from scratch" baseline)
+    from_scratch: bool = False
+    preset: str = "default"  # "default" (with the stabilisers) or "paper" (PRESETS above)
+
     trajectory_length: int = 40  # M, steps per trial
     external_reset_every: int = 80  # N, trials between a person's resets of the scene
     total_trials: int = 600
@@ -73,9 +88,12 @@ class FinetuneConfig:
     updates_per_trajectory: int = 25  # the original: 1000 gradient steps per 40 trajectories
     warmup_trajectories: int = 100  # trials before the first gradient step
     explore: bool = True  # training trials sample from the Gaussian actor (False: its mean)
-    actor_anchor: float = 0.0  # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor")
-    actor_ema: float = 0.0  # act and deploy the Polyak-averaged actor, 0 off (RESULTS.md: "update stability")
+    # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor"); unset: the preset's
+    actor_anchor: float | None = None
+    # act and deploy the Polyak-averaged actor, 0 off (RESULTS.md: "update stability"); unset: the preset's
+    actor_ema: float | None = None
     eval_every: int = 40  # trials between episodic evaluations and checkpoints
+    save_at: list[int] = field(default_factory=list)  # further trials with an evaluation and a kept checkpoint
     eval_episodes: int = 10  # per direction
     dataset_flush_every: int = 10  # trials per append to online_data/ (each reopens it: ~1 s)
     seed: int = 0
@@ -86,6 +104,11 @@ class FinetuneConfig:
     def __post_init__(self):
         if self.task is not None:
             self.env.task = self.task
+        if self.preset not in PRESETS:
+            raise FinetuneError(f"--preset must be one of {tuple(PRESETS)}, got {self.preset!r}")
+        for key, value in PRESETS[self.preset].items():
+            if getattr(self, key) is None:  # an anchor toward random initial weights holds nothing
+                setattr(self, key, 0.0 if (self.from_scratch and key == "actor_anchor") else value)
         self.validate()
 
     def validate(self) -> None:
@@ -105,6 +128,12 @@ class FinetuneConfig:
             (self.dataset_flush_every >= 1, "dataset_flush_every must be at least 1"),
             (self.eval_episodes >= 0, "eval_episodes cannot be negative"),
             (self.cem_init in ("prior", "direction"), "cem_init must be 'prior' or 'direction'"),
+            (self.method in METHODS, f"--method must be one of {METHODS}, got {self.method!r}"),
+            (not (self.from_scratch and self.prior.given),
+             "--from_scratch=true learns without prior data: drop --prior.*"),
+            (not (self.from_scratch and self.actor_anchor),
+             "--from_scratch=true has no offline actor to anchor to: drop --actor_anchor"),
+            (all(t >= 1 for t in self.save_at), "save_at lists trial counts of at least 1"),
             (self.reward.source in REWARD_SOURCES, f"--reward.source must be one of {REWARD_SOURCES}"),
             (self.robot is None or self.robot.type in ROBOT_TYPES,
              f"--robot.type must be one of {ROBOT_TYPES} (robots with ARIEL's end-effector action)"),

@@ -69,6 +69,8 @@ class Finetuner:
         # ---- line 1: the offline policy (or the last checkpoint's networks); --policy.* overrides apply
         policy_dir = ckpt / "pretrained_model" if ckpt else Path(cfg.policy.pretrained_path)
         self.policy = ARIELPolicy.from_pretrained(policy_dir, config=cfg.policy).to(cfg.device)
+        if cfg.from_scratch and ckpt is None:  # AWAC from scratch: the checkpoint's architecture, fresh weights
+            self.policy = ARIELPolicy(self.policy.config).to(cfg.device)
         self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(policy_dir))
         self.tasks = list(self.policy.config.tasks)
         self.z_dim = len(self.tasks)
@@ -97,13 +99,23 @@ class Finetuner:
             robot_type=getattr(getattr(self.env, "robot", None), "name", SIM_ROBOT_TYPE),  # widowx on the real arm
         )
 
-        # ---- line 2: CEM over z, one mixture per direction (a resumed run loads its saved ones)
-        self.cem = {d: TaskEmbeddingCEM(d, self.z_dim, cfg.cem, seed=cfg.seed + i) for i, d in enumerate(DIRECTIONS)}
+        # ---- line 2: CEM over z, one mixture per direction (a resumed run loads its saved ones); the
+        # baselines' fixed task vectors instead (--method=fixed_task, r3l)
         saved = self.run_dir.read_loop_state() if self.resuming else {}
-        if set(saved.get("cem", {})) != set(self.cem):
-            self._init_cem()
+        if cfg.method == "ariel":
+            self.cem = {d: TaskEmbeddingCEM(d, self.z_dim, cfg.cem, seed=cfg.seed + i)
+                        for i, d in enumerate(DIRECTIONS)}  # fmt: skip
+            if set(saved.get("cem", {})) != set(self.cem):
+                self._init_cem()
+        else:
+            self.cem = self._fixed_task_vectors()
 
         self.optimizer = self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
+        self.perturbation = None  # R3L's second agent runs the backward trials
+        if cfg.method == "r3l":
+            from .r3l import PerturbationController
+
+            self.perturbation = PerturbationController(ARIELPolicy, self.policy.config, cfg.seed, cfg.device)
         self.actors = ActorVariants(self.policy, cfg.actor_ema, cfg.actor_anchor, self._offline_actor, cfg.device)
         if self.resuming:
             self._resume(ckpt, saved)
@@ -126,7 +138,7 @@ class Finetuner:
                 row = self.run_trial()
                 st.wall_s = time.perf_counter() - start
                 self.logger.log("train", row, st.trial)
-                if st.trial % cfg.eval_every == 0 or st.trial == cfg.total_trials:
+                if st.trial % cfg.eval_every == 0 or st.trial == cfg.total_trials or st.trial in cfg.save_at:
                     self.logger.log_eval(st, self.evaluate())
                     self.save_checkpoint()  # writes the loop state too
                 else:
@@ -151,20 +163,22 @@ class Finetuner:
     def run_trial(self) -> dict:
         cfg, st = self.cfg, self.state
         d = st.direction
+        cause = None if self.rule.is_scheduled(st.trial) else self.env.needs_external_reset()  # what a person fixes
         obs, reason = self.rule.start_trial(self.env, st.trial, d)  # line 4
         z = self.cem[d].sample(self.rng)  # line 5
         with self.actors.acting():  # line 6
-            frames, _, success = rollout(self.env, self._actor(z, cfg.explore), obs, cfg.trajectory_length,
-                                         self.obs_keys)  # fmt: skip
+            frames, _, success = rollout(self.env, self._actor(z, cfg.explore, self._controller(d)), obs,
+                                         cfg.trajectory_length, self.obs_keys)  # fmt: skip
         backward = d == BACKWARD  # line 7
         self.recorder.write(st.trial, frames, self.descriptions[d], z, backward, reason is not None)
         self.buffer.add_trajectory(frames, z, backward)
-        row = self._bookkeep(d, z, success, reason, frames[REWARD])  # lines 8-9
+        row = self._bookkeep(d, z, success, reason, frames[REWARD], cause)  # lines 8-9
         if st.trial > cfg.warmup_trajectories and cfg.updates_per_trajectory:  # line 10
             row.update(self.train(cfg.updates_per_trajectory))
         return row
 
-    def _bookkeep(self, d: str, z: np.ndarray, success: bool, reason: str | None, rewards: np.ndarray) -> dict:
+    def _bookkeep(self, d: str, z: np.ndarray, success: bool, reason: str | None, rewards: np.ndarray,
+                  cause: str | None = None) -> dict:  # fmt: skip
         """Counters, CEM and direction after one trial: the same code replays trials on --resume."""
         st = self.state
         st.scheduled_resets += reason == SCHEDULED
@@ -175,10 +189,11 @@ class Finetuner:
         st.env_steps += len(rewards)
         st.reward_sum += float(np.sum(rewards))
         row = {"trial": st.trial, "direction": d, "success": bool(success), "refit": refit,
-               "external_reset": reason or "", "interventions": st.interventions,
+               "external_reset": reason or "", "reset_cause": cause or "", "interventions": st.interventions,
                "z_task": self.tasks[int(np.argmax(z))]}  # fmt: skip
         st.history.append(row)
-        st.direction = self.rule.next_direction(d, success)
+        # R3L alternates forward and perturbation trials whatever their outcome; ARIEL switches on success
+        st.direction = self.rule.next_direction(d, success or self.perturbation is not None)
         st.trial += 1
         return dict(row)
 
@@ -193,7 +208,9 @@ class Finetuner:
         grad_clip = self.policy.config.grad_clip_norm
         columns = self.policy.config.next_observations == "columns"
         for _ in range(steps):
-            parts = [self.buffer.sample(online_batch, self.rng)] if online_batch else []
+            # R3L's forward agent learns from its own trials (their task reward); the perturbation agent below
+            where = FORWARD if self.perturbation is not None else None
+            parts = [self.buffer.sample(online_batch, self.rng, where=where)] if online_batch else []
             if self.prior_batch:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
             batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
@@ -205,8 +222,19 @@ class Finetuner:
             self.optimizer.step()
             self.policy.update()  # Polyak target critics
             self.actors.after_update()
+            if self.perturbation is not None:
+                info["perturbation_novelty"] = self._train_perturbation()
             self.state.updates += 1
-        return {k: info[k] for k in ("critic_loss", "policy_loss", "q1", "advantage") if k in info}
+        keys = ("critic_loss", "policy_loss", "q1", "advantage", "perturbation_novelty")
+        return {k: info[k] for k in keys if k in info}
+
+    def _train_perturbation(self) -> float:
+        """One update of R3L's perturbation agent on every online transition, relabelled with its own z."""
+        part = self.buffer.sample(self.cfg.batch_size, self.rng)
+        part[TASK_EMBEDDING] = np.broadcast_to(self.cem[BACKWARD].deployed(), part[TASK_EMBEDDING].shape).copy()
+        columns = self.policy.config.next_observations == "columns"
+        batch = self.pre(to_policy_batch([part], self.obs_keys, next_columns=columns))
+        return self.perturbation.train_step(batch)["perturbation_novelty"]
 
     def evaluate(self, directions: tuple[str, ...] = DIRECTIONS) -> dict:
         """Episodic evaluation of the forward and backward controllers as deployed: each episode's z drawn
@@ -220,22 +248,27 @@ class Finetuner:
         rng = np.random.default_rng([self.cfg.seed, 7919, self.state.trial])
         try:
             with self.actors.acting():
-                result.update(evaluate(self.eval_env, lambda d: self._actor(self.cem[d].sample(rng), explore=False),
+                result.update(evaluate(self.eval_env,
+                                       lambda d: self._actor(self.cem[d].sample(rng), False, self._controller(d)),
                                        self.cfg.eval_episodes, self.cfg.trajectory_length, directions))  # fmt: skip
         finally:
             torch.set_rng_state(torch_rng)
             self.policy.train(was_training)
         return result
 
-    def _actor(self, z: np.ndarray, explore: bool):
-        return lambda obs: self.act(obs, z, explore)
+    def _controller(self, d: str):
+        """The policy that runs direction ``d``'s trials: R3L's perturbation agent runs the backward ones."""
+        return self.perturbation.policy if (self.perturbation is not None and d == BACKWARD) else self.policy
 
-    def act(self, obs: dict, z: np.ndarray, explore: bool) -> np.ndarray:
+    def _actor(self, z: np.ndarray, explore: bool, policy=None):
+        return lambda obs: self.act(obs, z, explore, policy)
+
+    def act(self, obs: dict, z: np.ndarray, explore: bool, policy=None) -> np.ndarray:
         from lerobot.envs.utils import preprocess_observation
 
         batch = preprocess_observation(_batched(obs))
         batch[TASK_EMBEDDING] = torch.from_numpy(np.asarray(z, np.float32))[None]
-        action = self.policy.select_action(self.pre(batch), sample=explore)
+        action = (policy or self.policy).select_action(self.pre(batch), sample=explore)
         return self.post(action)[0].cpu().numpy().astype(np.float32)
 
     def deployed_z(self, d: str) -> np.ndarray:
@@ -314,7 +347,30 @@ class Finetuner:
                     f"the demos' tasks {demo_tasks} are not among the policy's tasks: train the offline policy on "
                     "the prior data plus the demos first, so the demos have a task vector"
                 )
-            self.cem[FORWARD].fit_point(eye[self.tasks.index(known[0])])
+            # demos may hold the reset task too: q_f starts at the forward task's vector
+            start = self.descriptions[FORWARD] if self.descriptions[FORWARD] in known else known[0]
+            self.cem[FORWARD].fit_point(eye[self.tasks.index(start)])
+
+    def _fixed_task_vectors(self) -> dict:
+        """--method=fixed_task: each direction's own task string's one-hot, which must be one of the policy's
+        tasks (reserved offline with --policy.extra_tasks for Multi-task RL; the target's data for the oracle).
+        --method=r3l: the forward one so; the perturbation agent's z is the backward one-hot, or zeros."""
+        from .cem import FixedTaskEmbedding
+
+        out, eye = {}, np.eye(self.z_dim, dtype=np.float32)
+        for d in DIRECTIONS:
+            desc = self.descriptions[d]
+            if desc in self.tasks:
+                out[d] = FixedTaskEmbedding(d, eye[self.tasks.index(desc)])
+            elif d == BACKWARD and self.cfg.method == "r3l":
+                out[d] = FixedTaskEmbedding(d, np.zeros(self.z_dim, np.float32))
+            else:
+                raise FinetuneError(
+                    f"--method={self.cfg.method} fine-tunes the policy's task index for {desc!r}, which it does not "
+                    f"have: train the offline policy with --policy.extra_tasks='[\"{desc}\", ...]' (an index left "
+                    "unused offline, the Multi-task RL baseline) or on data of that task"
+                )
+        return out
 
     def _offline_actor(self):
         """The actor the run started from (on resume the loaded networks are a checkpoint's)."""
@@ -337,7 +393,8 @@ class Finetuner:
     def save_checkpoint(self) -> Path:
         self.recorder.flush()
         blob = {"optimizer": self.optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
-                "trial": self.state.trial, **self.actors.training_state()}  # fmt: skip
+                "trial": self.state.trial, **self.actors.training_state(),
+                **(self.perturbation.state_dict() if self.perturbation is not None else {})}  # fmt: skip
         ckpt = self.run_dir.write_checkpoint(self.state.trial, self._save_policy, blob)
         self.state.checkpoint_trial = self.state.trial
         self._save_loop_state()
@@ -346,11 +403,11 @@ class Finetuner:
     def _save_policy(self, path: Path) -> None:
         """The acting policy with the found forward/backward embeddings under the target's task strings."""
         cfg = self.policy.config
-        cfg.task_embeddings = {
-            **cfg.task_embeddings,
-            **{self.descriptions[d]: self.deployed_z(d).tolist() for d in DIRECTIONS
-               if self.descriptions[d] not in cfg.tasks},
-        }  # fmt: skip
+        # the found z under each task string (it wins over a one-hot reserved offline); a fixed task index is
+        # its own one-hot: nothing to write
+        if self.cfg.method == "ariel":
+            found = {self.descriptions[d]: self.deployed_z(d).tolist() for d in DIRECTIONS}
+            cfg.task_embeddings = {**cfg.task_embeddings, **found}
         with self.actors.acting() as policy:
             policy.save_pretrained(path)
         self.pre.save_pretrained(path)
@@ -375,9 +432,16 @@ class Finetuner:
             self.optimizer.load_state_dict(blob["optimizer"])
             torch.set_rng_state(blob["torch_rng"])
             self.actors.load_training_state(blob, ckpt)
+            if self.perturbation is not None:
+                if "perturbation_policy" not in blob:
+                    raise FinetuneError(f"{ckpt} was not written by an R3L run: resume with the run's own --method")
+                self.perturbation.load_state_dict(blob)
         for d, q in self.cem.items():
             if d in st.cem:
-                q.load_state_dict(st.cem[d])
+                try:
+                    q.load_state_dict(st.cem[d])
+                except (ValueError, KeyError) as e:
+                    raise FinetuneError(f"{self.run_dir.out}: {e}; resume with the run's own --method") from None
         if st.rng:
             self.rng.bit_generator.state = st.rng
         self.state = st

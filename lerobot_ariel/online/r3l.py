@@ -1,0 +1,111 @@
+"""R3L (Zhu et al. 2020) as a configuration of the one online loop (``--method=r3l``): the paper's baseline for
+reset-free learning without prior skills for the reset.
+
+The forward controller is the offline multi-task policy on a task index it never saw offline (the target's
+forward task string, reserved with ``--policy.extra_tasks`` at training time), trained on the task reward.
+Every other trial is a perturbation controller's: a second AWAC agent of the same architecture, trained
+from scratch, rewarded by random network distillation (RND): the error of a predictor network regressing a
+fixed random network's output at s'. States it has visited often become predictable, so the perturbation
+controller is paid for moving the scene somewhere new, which is R3L's replacement for a learned reset.
+Both RND networks are shaped like the policy's encoder with a 5-D output (the paper's appendix).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+RND_OUT = 5
+
+
+class RNDNovelty(nn.Module):
+    """Novelty of s' = || predictor(s') - target(s') ||^2, scaled by its running statistics."""
+
+    def __init__(self, policy, lr: float = 1e-4):
+        super().__init__()
+        self.target = _input_net(policy)
+        self.predictor = _input_net(policy)
+        self.target.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(self.predictor.parameters(), lr=lr)
+        self.register_buffer("err_mean", torch.zeros(()))
+        self.register_buffer("err_var", torch.ones(()))
+        self.register_buffer("count", torch.zeros(()))
+
+    def errors(self, image, flat) -> torch.Tensor:
+        with torch.no_grad():
+            goal = self.target(image, flat)
+        return (self.predictor(image, flat) - goal).pow(2).mean(-1)
+
+    def reward(self, image, flat) -> torch.Tensor:
+        """The error over its running mean + 2 std, clipped to [0, 1] (the policy's reward_range, within which its
+        clipped Bellman targets hold): a typical visited state earns about 1/3, a novel one up to 1."""
+        with torch.no_grad():
+            err = self.errors(image, flat)
+            self._track(err)
+            return (err / (self.err_mean + 2 * self.err_var.sqrt()).clamp_min(1e-8)).clamp(0.0, 1.0)
+
+    def update(self, image, flat) -> float:
+        loss = self.errors(image, flat).mean()
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        return float(loss.detach())
+
+    def _track(self, err: torch.Tensor) -> None:
+        n, mean, var = float(len(err)), err.mean(), err.var(unbiased=False)
+        total = self.count + n
+        delta = mean - self.err_mean
+        self.err_mean += delta * n / total
+        self.err_var.copy_((self.err_var * self.count + var * n + delta.pow(2) * self.count * n / total) / total)
+        self.count.copy_(total)
+
+
+def _input_net(policy) -> nn.Module:
+    """A network of the policy's own encoder and trunk (its inputs: state, image, task vector), 5 outputs."""
+    flat_dim = sum(policy.config.input_features[k].shape[0] for k in policy.state_keys) + policy.config.num_tasks
+    return policy._observation_net(flat_dim, RND_OUT, 1.0)
+
+
+class PerturbationController:
+    """The second agent of R3L: a fresh ariel policy (same config), its optimiser and its RND reward."""
+
+    def __init__(self, policy_cls, config, seed: int, device: str):
+        with torch.random.fork_rng():
+            torch.manual_seed(seed + 104729)
+            self.policy = policy_cls(config).to(device)
+            self.rnd = RNDNovelty(self.policy).to(device)
+        self.optimizer = config.get_optimizer_preset().build(self.policy.get_optim_params())
+
+    def train_step(self, batch: dict) -> dict:
+        """One RND update and one AWAC update on ``batch`` (preprocessed), rewards replaced by novelty at s'."""
+        policy = self.policy
+        policy.train()
+        next_image, next_flat = policy._inputs(batch, step=1)
+        self.rnd.update(next_image, next_flat)
+        batch = dict(batch)
+        batch["next.reward"] = self.rnd.reward(next_image, next_flat)
+        loss, info = policy.forward(batch)
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        policy.update()
+        return {"perturbation_novelty": float(batch["next.reward"].mean()), **info}
+
+    def state_dict(self) -> dict:
+        return {
+            "perturbation_policy": self.policy.state_dict(),
+            "perturbation_optimizer": self.optimizer.state_dict(),
+            "rnd": self.rnd.state_dict(),
+            "rnd_optimizer": self.rnd.optimizer.state_dict(),
+        }
+
+    def load_state_dict(self, blob: dict) -> None:
+        self.policy.load_state_dict(blob["perturbation_policy"])
+        self.optimizer.load_state_dict(blob["perturbation_optimizer"])
+        self.rnd.load_state_dict(blob["rnd"])
+        self.rnd.optimizer.load_state_dict(blob["rnd_optimizer"])
+
+
+def novelty_summary(values: list[float]) -> float:
+    return float(np.mean(values)) if values else float("nan")
