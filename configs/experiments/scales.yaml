@@ -1,0 +1,95 @@
+# The settings each experiment runs at, by --scale. Every stage is a stock command line (ariel-collect,
+# lerobot-train, ariel-finetune); the keys below are those commands' own flags, without the dashes.
+#
+# cpu:  state-based, sized so that all five experiments fit about 6 hours of a 2-core machine
+#       (benchmarks/RESULTS.md has what each cut costs against the paper's settings)
+# gpu:  the paper's image-based settings (48x48 camera, the paper's CNN, 600 trials, N = 80); a GPU
+# toy:  seconds per job: what the tests run, to check the plumbing (its figures mean nothing)
+cpu:
+  prior:                  # ariel-collect: the 8 + 8 training tasks, the README's state recipe
+    trajectories_per_task: 150
+    with_images: false
+    align_yaw: false
+    next_observations: true
+    noise: 0.1
+    wrong_place_prob: 0.5
+  target_data:            # ariel-collect on the target pair itself: the oracle's and target-data-only's data
+    trajectories_per_task: 150
+  demos:                  # ariel-collect on the target pair: scripted "demos" until recorded ones exist
+    trajectories_per_task: 40
+    noise: 0.05
+    wrong_place_prob: 0.0
+  train:                  # lerobot-train
+    config_path: recipes/offline_state_cpu.json
+    steps: 3000
+    save_freq: 1000       # a killed training resumes from its last checkpoint
+  finetune:               # ariel-finetune
+    total_trials: 300
+    external_reset_every: 40
+    warmup_trajectories: 50
+    updates_per_trajectory: 10
+    eval_every: 50
+    eval_episodes: 20
+  generalization:
+    trials: [100, 200, 300]
+    episodes: 20
+gpu:
+  prior:
+    trajectories_per_task: 512
+  target_data:
+    trajectories_per_task: 512
+  demos:
+    trajectories_per_task: 40
+    noise: 0.05
+  train:
+    config_path: recipes/offline_image_gpu.json
+    steps: 100000
+  finetune:
+    total_trials: 600
+    external_reset_every: 80
+    warmup_trajectories: 100
+    updates_per_trajectory: 25
+    eval_every: 40
+    eval_episodes: 20
+    device: cuda
+  generalization:
+    trials: [100, 360, 600]
+    episodes: 20
+toy:
+  prior:
+    tasks: duck_in_bowl
+    trajectories_per_task: 2
+    steps: 6
+    with_images: false
+    next_observations: true
+    workers: 1
+  target_data:
+    trajectories_per_task: 2
+    steps: 6
+    with_images: false
+    next_observations: true
+    workers: 1
+  demos:
+    trajectories_per_task: 2
+    steps: 6
+    with_images: false
+    next_observations: true
+    workers: 1
+  train:
+    config_path: recipes/offline_state_cpu.json
+    steps: 2
+    batch_size: 8
+    num_workers: 0
+    policy.mlp_hidden_dims: "[16,16]"
+  finetune:
+    total_trials: 4
+    trajectory_length: 5
+    external_reset_every: 3
+    warmup_trajectories: 1
+    updates_per_trajectory: 1
+    batch_size: 8
+    eval_every: 2
+    eval_episodes: 1
+  generalization:
+    trials: [2, 4]
+    episodes: 1

@@ -1,0 +1,358 @@
+"""An experiment (configs/experiments/<name>.yaml) at a scale (scales.yaml), expanded into jobs.
+
+Every job is one stock command line (``ariel-collect``, ``ariel-dataset merge``, ``lerobot-train``,
+``ariel-finetune``, or the generalization evaluation) with its own folder under the sweep's output folder.
+A job's folder name holds a hash of its settings, so experiments that need the same job share it (the
+backward-controller experiment reads the limited-resets experiment's ARIEL runs), and a job whose settings
+change is a new job rather than a silently reused old one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from ..errors import ArielError
+from ..tasks import TaskError, default_registry
+
+POLICIES = ("prior", "target", "prior_demos", "demos", "scratch")
+KINDS = ("online", "generalization", "backward")
+SCALES_FILE = "scales.yaml"
+
+
+class ExperimentError(ArielError):
+    """An experiment file, scale or sweep folder that cannot be used; the message says what to fix."""
+
+
+@dataclass
+class MethodSpec:
+    name: str
+    label: str
+    policy: str  # which offline policy (POLICIES) and hence which data the online phase starts from
+    finetune: dict = field(default_factory=dict)  # ariel-finetune flags over the scale's
+
+
+@dataclass
+class ExperimentSpec:
+    name: str
+    title: str
+    claim: str
+    targets: list[str]
+    seeds: list[int]
+    methods: dict[str, MethodSpec]
+    kind: str = "online"
+    objects: list[str] = field(default_factory=list)  # generalization: the objects swapped in
+    source: str = ""
+
+
+@dataclass
+class Job:
+    key: str  # "<stage>/<name>-<hash>", also its folder under the sweep root
+    stage: str  # collect | merge | train | finetune | generalization
+    argv: list[str]
+    deps: list[str] = field(default_factory=list)
+    resume_argv: list[str] | None = None  # run instead of argv when the job's folder holds a partial run
+    info: dict = field(default_factory=dict)  # what the report needs: experiment, method, target, seed, ...
+
+    def folder(self, root: Path) -> Path:
+        return root / self.key
+
+
+def experiments_dir() -> Path:
+    return Path(str(resources.files("lerobot_ariel.configs") / "experiments"))
+
+
+def available() -> list[str]:
+    return sorted(p.stem for p in experiments_dir().glob("*.yaml") if p.name != SCALES_FILE)
+
+
+def load_experiment(name_or_path: str) -> ExperimentSpec:
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = experiments_dir() / f"{name_or_path}.yaml"
+    if not path.exists():
+        raise ExperimentError(f"no experiment {name_or_path!r}: give one of {', '.join(available())} or a YAML file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ExperimentError(f"{path} is not valid YAML: {str(e).splitlines()[0]}") from None
+    where = f"experiment {path}"
+    if not isinstance(data, dict):
+        raise ExperimentError(f"{where}: expected a mapping with name, targets, seeds, methods")
+    missing = [k for k in ("name", "targets", "seeds", "methods") if k not in data]
+    if missing:
+        raise ExperimentError(f"{where}: missing {', '.join(missing)}")
+    kind = data.get("kind", "online")
+    if kind not in KINDS:
+        raise ExperimentError(f"{where}: kind must be one of {KINDS}, got {kind!r}")
+    registry = default_registry()
+    for t in data["targets"]:
+        try:
+            task = registry.get(t)
+        except TaskError as e:
+            raise ExperimentError(f"{where}: target {t!r}: {e}") from None
+        if task.direction != "forward":
+            raise ExperimentError(f"{where}: target {t!r} is a backward task; name the forward one ({task.reverse})")
+    if not data["seeds"] or not all(isinstance(s, int) for s in data["seeds"]):
+        raise ExperimentError(f"{where}: seeds must be a list of integers")
+    methods = {}
+    for name, m in (data["methods"] or {}).items():
+        if not isinstance(m, dict) or m.get("policy") not in POLICIES:
+            raise ExperimentError(f"{where}: method {name!r} needs policy: one of {', '.join(POLICIES)}")
+        unknown = [k for k in m if k not in ("label", "policy", "finetune")]
+        if unknown:
+            raise ExperimentError(f"{where}: method {name!r} has unknown field {unknown[0]!r}")
+        methods[name] = MethodSpec(name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}))
+    if not methods:
+        raise ExperimentError(f"{where}: no methods")
+    objects = list(data.get("objects") or [])
+    for o in objects:
+        if o not in registry.objects:
+            raise ExperimentError(f"{where}: unknown object {o!r} (the registry has {', '.join(registry.objects)})")
+    if kind == "generalization" and not objects:
+        raise ExperimentError(f"{where}: a generalization experiment lists the objects to swap in (objects: [...])")
+    return ExperimentSpec(
+        data["name"],
+        data.get("title", data["name"]),
+        " ".join(str(data.get("claim", "")).split()),
+        list(data["targets"]),
+        list(data["seeds"]),
+        methods,
+        kind,
+        objects,
+        str(path),
+    )
+
+
+def load_scale(scale: str, path: str | Path | None = None) -> dict:
+    path = Path(path) if path else experiments_dir() / SCALES_FILE
+    scales = yaml.safe_load(path.read_text())
+    if scale not in scales:
+        raise ExperimentError(f"no scale {scale!r} in {path}: give one of {', '.join(scales)}")
+    out = {k: dict(v or {}) for k, v in scales[scale].items()}
+    for stage in ("prior", "target_data", "demos", "train", "finetune", "generalization"):
+        out.setdefault(stage, {})
+    return out
+
+
+def _flags(settings: dict) -> list[str]:
+    out = []
+    for k, v in settings.items():
+        if isinstance(v, bool):
+            v = str(v).lower()
+        elif isinstance(v, list):
+            v = json.dumps(v)
+        out.append(f"--{k}={v}")
+    return out
+
+
+def _key(stage: str, name: str, settings) -> str:
+    digest = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:8]
+    return f"{stage}/{name}-{digest}"
+
+
+def _exe(name: str) -> str:
+    return str(Path(sys.executable).with_name(name))
+
+
+class Planner:
+    """Jobs for experiments at one scale, under one sweep folder; shared jobs are planned once."""
+
+    def __init__(self, root: Path, scale: dict, scale_name: str):
+        self.root = Path(root)
+        self.scale = scale
+        self.scale_name = scale_name
+        self.jobs: dict[str, Job] = {}
+        self.registry = default_registry()
+
+    def add(self, job: Job) -> Job:
+        return self.jobs.setdefault(job.key, job)
+
+    # ---- data ----------------------------------------------------------------------------------
+    def collect(self, name: str, settings: dict, tasks: str | None = None) -> Job:
+        settings = {**settings, **({"tasks": tasks} if tasks else {})}
+        key = _key("data", name, settings)
+        root = self.root / key
+        argv = [_exe("ariel-collect"), f"--dataset.root={root}", f"--dataset.repo_id=local/{name}", *_flags(settings)]
+        return self.add(Job(key, "collect", argv, info={"dataset": str(root)}))
+
+    def prior_data(self) -> Job:
+        return self.collect("prior", self.scale["prior"])
+
+    def target_data(self, target: str) -> Job:
+        settings = {**self._collect_base(), **self.scale["target_data"]}
+        return self.collect(f"target_{target}", settings, tasks=target)
+
+    def demos(self, target: str) -> Job:
+        settings = {**self._collect_base(), **self.scale["demos"]}
+        return self.collect(f"demos_{target}", settings, tasks=target)
+
+    def _collect_base(self) -> dict:
+        """The prior data's observation settings (state or images), so every dataset fits one policy."""
+        keep = ("with_images", "align_yaw", "next_observations", "image_size", "steps", "workers")
+        return {k: v for k, v in self.scale["prior"].items() if k in keep}
+
+    def merged(self, name: str, parts: list[Job]) -> Job:
+        key = _key("data", name, [p.key for p in parts])
+        root = self.root / key
+        roots = ",".join(p.info["dataset"] for p in parts)
+        argv = [
+            _exe("ariel-dataset"),
+            "merge",
+            f"--dataset.roots=[{roots}]",
+            f"--output.root={root}",
+            f"--output.repo_id=local/{name}",
+        ]
+        return self.add(Job(key, "merge", argv, deps=[p.key for p in parts], info={"dataset": str(root)}))
+
+    # ---- offline -------------------------------------------------------------------------------
+    def train(self, name: str, data: Job, extra_tasks: list[str] | None = None) -> Job:
+        settings = dict(self.scale["train"])
+        recipe = settings.pop("config_path", None)
+        flags = _flags(settings)
+        if recipe:
+            flags.insert(0, f"--config_path={Path(str(resources.files('lerobot_ariel.configs'))) / recipe}")
+        if extra_tasks:
+            flags.append(f"--policy.extra_tasks={json.dumps(extra_tasks)}")
+        key = _key("offline", name, {"data": data.key, "flags": [recipe, settings, extra_tasks]})
+        out = self.root / key
+        steps = settings.get("steps")
+        argv = [
+            _exe("lerobot-train"),
+            *flags,
+            f"--dataset.repo_id=local/{name}",
+            f"--dataset.root={data.info['dataset']}",
+            f"--output_dir={out}",
+            "--wandb.enable=false",
+            "--policy.push_to_hub=false",
+            *([f"--save_freq={steps}"] if steps and "save_freq" not in settings else []),
+        ]
+        resume = [
+            _exe("lerobot-train"),
+            f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json",
+            "--resume=true",
+        ]
+        return self.add(
+            Job(
+                key,
+                "train",
+                argv,
+                deps=[data.key],
+                resume_argv=resume,
+                info={
+                    "policy": str(out / "checkpoints" / "last" / "pretrained_model"),
+                    "dataset": data.info["dataset"],
+                },
+            )
+        )
+
+    def offline_policy(self, kind: str, target: str, targets: list[str]) -> tuple[Job, Job | None, Job | None]:
+        """(the offline policy's job, the data replayed online or None, the demos or None)."""
+        if kind in ("prior", "scratch"):
+            # one policy for every target of the experiment: each target's two task strings reserved
+            extra = [self.registry.get(n).description for t in targets for n in (t, self.registry.get(t).reverse)]
+            policy = self.train("prior", self.prior_data(), extra)
+            return policy, (None if kind == "scratch" else self.jobs[policy.deps[0]]), None
+        if kind == "target":
+            data = self.target_data(target)
+            return self.train(f"target_{target}", data), data, None
+        demos = self.demos(target)
+        if kind == "demos":
+            return self.train(f"demos_{target}", demos), demos, demos
+        data = self.merged(f"prior_demos_{target}", [self.prior_data(), demos])
+        return self.train(f"prior_demos_{target}", data), data, demos
+
+    # ---- online --------------------------------------------------------------------------------
+    def finetune(self, exp: ExperimentSpec, method: MethodSpec, target: str, seed: int) -> Job:
+        policy, data, demos = self.offline_policy(method.policy, target, exp.targets)
+        settings = {**self.scale["finetune"], **method.finetune, "seed": seed}
+        use_demos = bool(settings.pop("demos", False))
+        # every run keeps a checkpoint at the generalization trials (runs are shared between experiments; a
+        # checkpoint is written at every evaluation anyway, so this adds only the trials between those)
+        every = int(settings.get("eval_every", 40))
+        extra = sorted({t for t in self.scale["generalization"].get("trials", []) if t % every})
+        if extra:
+            settings["save_at"] = extra
+        key = _key(
+            "runs",
+            f"{method.name}_{target}_seed{seed}",
+            {
+                "policy": policy.key,
+                "data": data.key if data else None,
+                "settings": settings,
+                "demos": demos.key if (use_demos and demos) else None,
+            },
+        )
+        out = self.root / key
+        argv = [
+            _exe("ariel-finetune"),
+            f"--policy.path={policy.info['policy']}",
+            "--env.type=ariel_widowx",
+            f"--env.task={target}",
+            f"--output_dir={out}",
+            "--resume=true",
+            *_flags(settings),
+        ]
+        if data is not None:
+            argv.append(f"--prior.root={data.info['dataset']}")
+        if use_demos and demos is not None:
+            argv.append(f"--demos.root={demos.info['dataset']}")
+        deps = [policy.key] + ([data.key] if data else []) + ([demos.key] if use_demos and demos else [])
+        return self.add(
+            Job(
+                key,
+                "finetune",
+                argv,
+                deps=sorted(set(deps)),
+                info={"run": str(out), "method": method.name, "target": target, "seed": seed},
+            )
+        )
+
+    def generalization(self, exp: ExperimentSpec, run: Job) -> Job:
+        g = self.scale["generalization"]
+        settings = {"trials": list(g.get("trials", [])), "episodes": g.get("episodes", 20), "objects": exp.objects}
+        key = _key("generalization", Path(run.key).name, {"run": run.key, **settings})
+        out = self.root / key
+        argv = [
+            sys.executable,
+            "-m",
+            "lerobot_ariel.experiments.generalization",
+            f"--run={run.info['run']}",
+            f"--out={out}",
+            f"--trials={','.join(map(str, settings['trials']))}",
+            f"--objects={','.join(exp.objects)}",
+            f"--episodes={settings['episodes']}",
+            f"--seed={run.info['seed']}",
+        ]
+        return self.add(Job(key, "generalization", argv, deps=[run.key], info={**run.info, "result": str(out)}))
+
+    def plan(self, exp: ExperimentSpec) -> list[Job]:
+        """Every job ``exp`` needs (their dependencies included), in an order that runs dependencies first."""
+        wanted = []
+        for method in exp.methods.values():
+            for target in exp.targets:
+                for seed in exp.seeds:
+                    run = self.finetune(exp, method, target, seed)
+                    wanted.append(self.generalization(exp, run) if exp.kind == "generalization" else run)
+        return self.closure(wanted)
+
+    def closure(self, wanted: list[Job]) -> list[Job]:
+        order, seen = [], set()
+
+        def visit(job: Job) -> None:
+            if job.key in seen:
+                return
+            seen.add(job.key)
+            for d in job.deps:
+                visit(self.jobs[d])
+            order.append(job)
+
+        for job in wanted:
+            visit(job)
+        return order

@@ -1,0 +1,209 @@
+"""An experiment's markdown table and plots from its runs' own files (loop_state.json, summary.json, the
+generalization results): mean and standard error over seeds, interventions in full (scheduled + the ones
+the scene needed), and why the unscheduled ones happened."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from .engines import done_info, is_done
+from .plan import ExperimentSpec, Job
+
+
+def mean_se(values: list[float]) -> tuple[float, float]:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if len(v) == 0:
+        return float("nan"), float("nan")
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else float("nan")
+
+
+def fmt(values: list[float], digits: int = 2) -> str:
+    m, se = mean_se(values)
+    if not np.isfinite(m):
+        return "-"
+    return f"{m:.{digits}f}" if not np.isfinite(se) else f"{m:.{digits}f} ± {se:.{digits}f}"
+
+
+def load_run(root: Path, job: Job) -> dict | None:
+    run = Path(job.info["run"])
+    try:
+        state = json.loads((run / "loop_state.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+    summary = {}
+    if (run / "summary.json").exists():
+        summary = json.loads((run / "summary.json").read_text())
+    history = state.get("history", [])
+    return {
+        "evals": [e for e in state.get("evals", []) if "forward_success" in e],
+        "history": history,
+        "summary": summary,
+        "done": is_done(root, job),
+        "wall_s": done_info(root, job).get("wall_s"),
+        "trials": state.get("trial", 0),
+        "scheduled": state.get("scheduled_resets", 0),
+        "unscheduled": state.get("unscheduled_resets", 0),
+    }
+
+
+def unscheduled_causes(history: list[dict]) -> Counter:
+    """Unscheduled resets by (what the scene showed, the direction of the trial that left it so)."""
+    out = Counter()
+    for prev, row in zip(history, history[1:], strict=False):
+        if row.get("external_reset") == "unscheduled":
+            cause = row.get("reset_cause") or "unknown (a replayed trial)"
+            # "the duck fell off the table" -> "fell off the table" (registry names hold no spaces)
+            what = cause.split(" ", 2)[2] if cause.startswith("the ") and cause.count(" ") >= 2 else cause
+            out[(what, prev["direction"])] += 1
+    return out
+
+
+def _runs_by(jobs: list[Job], root: Path) -> dict:
+    runs = defaultdict(dict)  # (method, target) -> seed -> run
+    for job in jobs:
+        if job.stage != "finetune":
+            continue
+        r = load_run(root, job)
+        if r is not None:
+            runs[job.info["method"], job.info["target"]][job.info["seed"]] = r
+    return runs
+
+
+def write_report(exp: ExperimentSpec, jobs: list[Job], root: Path, scale: str) -> Path:
+    out = root / "reports"
+    out.mkdir(parents=True, exist_ok=True)
+    runs = _runs_by(jobs, root)
+    lines = [
+        f"# {exp.title} (`{exp.name}`, scale `{scale}`)",
+        "",
+        f"Paper: {exp.claim}",
+        "",
+        f"Targets: {', '.join(exp.targets)}; seeds {exp.seeds}; sweep folder `{root}`.",
+        "",
+    ]
+    if exp.kind == "generalization":
+        lines += _generalization_table(exp, jobs)
+    else:
+        lines += _online_table(exp, runs)
+        lines += _causes(exp, runs)
+    plots = plot_experiment(exp, runs, out)
+    lines += ["", *[f"![{p.stem}]({p.name})" for p in plots]]
+    path = out / f"{exp.name}.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _final(run: dict, key: str):
+    return run["evals"][-1].get(key) if run["evals"] else None
+
+
+def _online_table(exp: ExperimentSpec, runs: dict) -> list[str]:
+    key = "backward_success" if exp.kind == "backward" else "forward_success"
+    what = "backward (reset)" if exp.kind == "backward" else "forward (target)"
+    lines = [
+        f"| method | target | seeds done | {what} at trial 0 | at the end | best evaluation | other direction at the "
+        "end | interventions: scheduled + unscheduled | trials | wall per run (min) |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|",
+    ]
+    other = "forward_success" if key == "backward_success" else "backward_success"
+    for m in exp.methods.values():
+        for t in exp.targets:
+            seeds = runs.get((m.name, t), {})
+            rs = list(seeds.values())
+            done = sum(r["done"] for r in rs)
+            if not rs:
+                lines.append(f"| {m.label} | {t} | 0/{len(exp.seeds)} | | | | | | | |")
+                continue
+            first = [r["evals"][0].get(key) if r["evals"] else None for r in rs]
+            best = [max(e.get(key, 0.0) for e in r["evals"]) if r["evals"] else None for r in rs]
+            walls = [r["wall_s"] / 60 for r in rs if r["wall_s"]]
+            lines.append(
+                f"| {m.label} | {t} | {done}/{len(exp.seeds)} | {fmt(first)} | {fmt([_final(r, key) for r in rs])} | "
+                f"{fmt(best)} | {fmt([_final(r, other) for r in rs])} | {fmt([r['scheduled'] for r in rs], 1)} + "
+                f"{fmt([r['unscheduled'] for r in rs], 1)} | {fmt([r['trials'] for r in rs], 0)} | {fmt(walls, 1)} |"
+            )
+    lines += [
+        "",
+        "Mean ± standard error over the seeds (one evaluation per seed, episodic, each episode from a fresh layout).",
+    ]
+    return lines
+
+
+def _causes(exp: ExperimentSpec, runs: dict) -> list[str]:
+    rows = []
+    for m in exp.methods.values():
+        total = Counter()
+        for t in exp.targets:
+            for r in runs.get((m.name, t), {}).values():
+                total += unscheduled_causes(r["history"])
+        if total:
+            parts = ", ".join(f"{n} {what} after a {d} trial" for (what, d), n in total.most_common())
+            rows.append(f"- {m.label}: {parts}")
+    if not rows:
+        return []
+    return ["", "Why the scene needed a person (unscheduled resets, all targets and seeds):", "", *rows]
+
+
+def _generalization_table(exp: ExperimentSpec, jobs: list[Job]) -> list[str]:
+    results = defaultdict(lambda: defaultdict(list))  # method -> trial -> [mean over tasks, per seed and target]
+    tasks = set()
+    for job in jobs:
+        if job.stage != "generalization":
+            continue
+        path = Path(job.info["result"]) / "generalization.json"
+        if not path.exists():
+            continue
+        data = json.loads(path.read_text())
+        tasks.update(data["tasks"])
+        for row in data["rows"]:
+            results[job.info["method"]][row["trial"]].append(row["mean"])
+    trials = sorted({t for r in results.values() for t in r})
+    lines = ["| method | " + " | ".join(f"after {t} trials" for t in trials) + " |", "|---|" + "---:|" * len(trials)]
+    for m in exp.methods.values():
+        lines.append(f"| {m.label} | " + " | ".join(fmt(results[m.name].get(t, [])) for t in trials) + " |")
+    lines += [
+        "",
+        f"Forward success on the target's container with unseen objects ({', '.join(sorted(tasks))}), "
+        "mean over those tasks, then mean ± standard error over targets and seeds.",
+    ]
+    return lines
+
+
+def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if exp.kind == "generalization" or not runs:
+        return []
+    key = "backward_success" if exp.kind == "backward" else "forward_success"
+    paths = []
+    for x_key, xlabel in (("trial", "online trials"), ("interventions", "external resets (scheduled + unscheduled)")):
+        fig, axes = plt.subplots(1, len(exp.targets), figsize=(5 * len(exp.targets), 3.6), squeeze=False)
+        for ax, t in zip(axes[0], exp.targets, strict=True):
+            for m in exp.methods.values():
+                rs = [r for r in runs.get((m.name, t), {}).values() if r["evals"]]
+                if not rs:
+                    continue
+                n = min(len(r["evals"]) for r in rs)
+                xs = np.array([[r["evals"][i].get(x_key, 0) for i in range(n)] for r in rs], float)
+                ys = np.array([[r["evals"][i].get(key, np.nan) for i in range(n)] for r in rs], float)
+                x, y = xs.mean(0), ys.mean(0)
+                se = ys.std(0, ddof=1) / np.sqrt(len(rs)) if len(rs) > 1 else np.zeros_like(y)
+                ax.plot(x, y, "o-", label=f"{m.label} (n={len(rs)})")
+                ax.fill_between(x, y - se, y + se, alpha=0.2)
+            ax.set(title=t, xlabel=xlabel, ylabel=key.replace("_", " "), ylim=(-0.05, 1.05))
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(exp.title)
+        fig.tight_layout()
+        path = out / f"{exp.name}_{'trials' if x_key == 'trial' else 'interventions'}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths

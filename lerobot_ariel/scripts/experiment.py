@@ -1,0 +1,134 @@
+"""``ariel-experiment``: the paper's experiments, methods x targets x seeds, from one command.
+
+    ariel-experiment --experiment=limited_resets                       # CPU budget, local processes
+    ariel-experiment --experiment=all --max_hours=2 --workers=2        # a 2-hour piece of every experiment
+    ariel-experiment --experiment=sample_efficiency --scale=gpu --engine=submitit --submitit.partition=gpu
+    ariel-experiment --experiment=limited_resets --report_only=true    # tables and plots of what has finished
+
+Experiments are YAML files in ``configs/experiments/`` (or a path of yours); ``--scale`` picks their
+settings from ``scales.yaml`` (cpu: state-based, sized for a 2-core machine; gpu: the paper's image-based
+settings; toy: seconds, for tests). Every job is a stock command line (ariel-collect, lerobot-train,
+ariel-finetune, ...) with its own folder under ``--output_dir``; run the same command again, on this
+machine or another with the folder, and the sweep goes on where it stopped. The report,
+``<output_dir>/reports/<experiment>.md`` with its plots, is written at the end of every call.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..cli_common import UsageError, run
+from ..experiments.engines import SubmititArgs, is_done, log_path, run_local, run_submitit
+from ..experiments.plan import ExperimentError, Planner, available, load_experiment, load_scale
+from ..experiments.report import write_report
+
+PROG = "ariel-experiment"
+ENGINES = ("local", "submitit")
+
+
+@dataclass
+class ExperimentConfig:
+    # a name in configs/experiments (limited_resets, sample_efficiency, generalization, backward_controller,
+    # transfer_with_demos), several comma-separated, "all", or a YAML file of yours
+    experiment: str = "limited_resets"
+    scale: str = "cpu"  # cpu | gpu | toy (configs/experiments/scales.yaml), or a key of --scales_file
+    scales_file: Path | None = None  # your own scales (the format of configs/experiments/scales.yaml)
+    output_dir: Path = Path("outputs/experiments")  # the sweep folder: jobs, logs, reports
+    engine: str = "local"  # local: processes on this machine; submitit: a SLURM cluster (see --submitit.*)
+    workers: int = 1  # local jobs at a time (each gets cores / workers threads)
+    max_hours: float | None = None  # stop launching jobs after this, and interrupt running ones (they resume)
+    seeds: list[int] | None = None  # instead of the experiments' seeds
+    targets: list[str] | None = None  # instead of the experiments' targets (your own tasks, say)
+    methods: list[str] | None = None  # only these methods of each experiment
+    report_only: bool = False  # write the reports of what has finished, run nothing
+    dry_run: bool = False  # list the jobs and their state, run nothing
+    submitit: SubmititArgs = field(default_factory=SubmititArgs)
+
+    def validate(self) -> None:
+        if self.engine not in ENGINES:
+            raise UsageError(f"--engine must be one of {ENGINES}, got {self.engine!r}")
+        if self.workers < 1:
+            raise UsageError("--workers must be at least 1")
+        if self.max_hours is not None and self.max_hours <= 0:
+            raise UsageError("--max_hours must be positive")
+
+
+def _specs(cfg: ExperimentConfig):
+    names = available() if cfg.experiment == "all" else [n.strip() for n in cfg.experiment.split(",") if n.strip()]
+    specs = []
+    for name in names:
+        spec = load_experiment(name)
+        if cfg.seeds:
+            spec.seeds = list(cfg.seeds)
+        if cfg.targets:
+            spec.targets = list(cfg.targets)
+        if cfg.methods:
+            unknown = [m for m in cfg.methods if m not in spec.methods and len(names) == 1]
+            if unknown:
+                raise UsageError(f"{spec.name} has no method {unknown[0]!r}: it has {', '.join(spec.methods)}")
+            spec.methods = {k: v for k, v in spec.methods.items() if k in cfg.methods}
+        if spec.methods:
+            specs.append(spec)
+    return specs
+
+
+def experiment_command(cfg: ExperimentConfig) -> int:
+    cfg.validate()
+    scale = load_scale(cfg.scale, cfg.scales_file)
+    root = cfg.output_dir.resolve()
+    planner = Planner(root, scale, cfg.scale)
+    specs = _specs(cfg)
+    plans = {s.name: planner.plan(s) for s in specs}
+    jobs = planner.closure([j for p in plans.values() for j in p])
+    done = sum(is_done(root, j) for j in jobs)
+    print(f"{PROG}: {', '.join(plans)} at scale {cfg.scale}: {len(jobs)} jobs, {done} done; folder {root}", flush=True)
+    if cfg.dry_run:
+        for j in jobs:
+            print(f"  [{'done' if is_done(root, j) else '    '}] {j.key}")
+        return 0
+    result = None
+    if not cfg.report_only:
+        result = _run(cfg, jobs, root, done)
+    for spec in specs:
+        print(f"report: {write_report(spec, plans[spec.name], root, cfg.scale)}")
+    if result is None:
+        return 0
+    for key, log in result.failed.items():
+        print(f"{PROG}: job {key} failed; its log: {log}", file=sys.stderr)
+    if result.skipped:
+        print(f"{PROG}: {len(result.skipped)} jobs not run because a job they need failed", file=sys.stderr)
+    if result.stopped:
+        print(f"{PROG}: stopped at the time budget ({cfg.max_hours} h); run the same command again to go on")
+        return 3
+    return 1 if result.failed else 0
+
+
+def _run(cfg: ExperimentConfig, jobs, root: Path, done: int):
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(jobs), initial=done, desc=PROG, unit="job")
+
+    def progress(key: str, rc: int) -> None:
+        bar.update(1)
+        bar.set_postfix_str(key.split("/")[-1][:40] + ("" if rc == 0 else " FAILED"))
+
+    try:
+        if cfg.engine == "submitit":
+            return run_submitit(jobs, root, cfg.submitit, progress)
+        deadline = time.time() + cfg.max_hours * 3600 if cfg.max_hours else None
+        return run_local(jobs, root, cfg.workers, deadline, progress)
+    finally:
+        bar.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(PROG, ExperimentConfig, experiment_command, argv, __doc__, errors=(ExperimentError,))
+
+
+__all__ = ["ExperimentConfig", "log_path", "main"]
+
+if __name__ == "__main__":
+    sys.exit(main())

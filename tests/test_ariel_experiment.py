@@ -1,0 +1,144 @@
+"""``ariel-experiment``: every experiment of configs/experiments at toy scale end to end (its commands run for
+real, offline, on tiny data), resumed after kills, on the local engine and through submitit; one-line errors."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from _cli import run_cli
+
+from lerobot_ariel.experiments.plan import available
+
+TOY = ["--scale=toy", "--seeds=[0]", "--targets=[duck_in_box]"]
+EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "sample_efficiency", "transfer_with_demos"]
+
+
+def _loop_trials(run: Path) -> int:
+    return json.loads((run / "loop_state.json").read_text())["trial"]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep") / "out"
+    res = run_cli("ariel-experiment", "--experiment=all", *TOY, f"--output_dir={root}", "--workers=2", timeout=1500)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return root, res
+
+
+def test_every_experiment_is_a_config():
+    assert available() == EXPERIMENTS
+
+
+def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
+    root, res = sweep
+    assert "Traceback" not in res.stderr and "Warning" not in res.stderr, res.stderr[-2000:]
+    expect = {
+        "limited_resets": ["ARIEL", "R3L", "Multi-task RL", "ARIEL + resets"],
+        "sample_efficiency": ["ARIEL (+ resets)", "Oracle (target data)", "AWAC from scratch"],
+        "backward_controller": ["ARIEL"],
+        "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
+    }
+    for name, labels in expect.items():
+        text = (root / "reports" / f"{name}.md").read_text()
+        for label in labels:
+            assert f"| {label} | duck_in_box | 1/1 |" in text, (name, label, text)
+        assert "scheduled + unscheduled" in text
+        for plot in ("trials", "interventions"):
+            assert (root / "reports" / f"{name}_{plot}.png").stat().st_size > 5000
+    gen = (root / "reports" / "generalization.md").read_text()
+    assert "| ARIEL | " in gen and "| Target data only | " in gen and "after 2 trials | after 4 trials" in gen
+    assert "mug_in_box" in gen  # the duck swapped for an unseen object, in the target's box
+    # the baselines ran as the loop's configurations: R3L's perturbation agent, fixed indices, a fresh policy
+    configs = {p.parent.name.rsplit("-", 1)[0]: json.loads(p.read_text()) for p in root.glob("runs/*/finetune_config.json")}
+    assert configs["r3l_duck_in_box_seed0"]["method"] == "r3l"
+    assert configs["multitask_rl_duck_in_box_seed0"]["method"] == "fixed_task"
+    assert configs["awac_scratch_duck_in_box_seed0"]["from_scratch"] is True
+    assert configs["ariel_resets_duck_in_box_seed0"]["external_reset_every"] == 1
+    assert configs["ariel_demos_duck_in_box_seed0"]["demos"]["root"]
+    # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
+    assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1
+
+
+def test_a_finished_sweep_runs_nothing_again(sweep):
+    root, _ = sweep
+    t = time.time()
+    res = run_cli("ariel-experiment", "--experiment=all", *TOY, f"--output_dir={root}")
+    assert res.returncode == 0, res.stderr[-2000:]
+    total, done = map(int, re.search(r"(\d+) jobs, (\d+) done", res.stdout).groups())
+    assert total == done and time.time() - t < 120, res.stdout
+
+
+def test_submitit_engine_goes_on_from_the_local_engines_folder(sweep, tmp_path):
+    pytest.importorskip("submitit")
+    root, _ = sweep
+    # a new seed: its runs are new jobs, its data and offline policy are the local engine's, done
+    res = run_cli("ariel-experiment", "--experiment=limited_resets", "--scale=toy", "--seeds=[1]",
+                  "--targets=[duck_in_box]", "--methods=[ariel]", f"--output_dir={root}", "--engine=submitit",
+                  "--submitit.cluster=local", timeout=900)  # fmt: skip
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    [run] = root.glob("runs/ariel_duck_in_box_seed1-*")
+    assert _loop_trials(run) == 4 and (run / "summary.json").exists()
+
+
+def _start(args):
+    exe = str(Path(sys.executable).with_name("ariel-experiment"))
+    return subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+@pytest.mark.parametrize("when", ["collect", "finetune"])
+def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
+    root = tmp_path / "out"
+    args = ["--experiment=limited_resets", *TOY, "--methods=[ariel]", f"--output_dir={root}"]
+    proc, deadline = _start(args), time.time() + 600
+    while time.time() < deadline and proc.poll() is None:
+        if when == "collect" and list(root.glob("data/.prior-*.partial")):
+            break
+        if when == "finetune" and any((p / "online_data").exists() for p in root.glob("runs/*")):
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    os.kill(proc.pid, signal.SIGKILL)  # the sweep itself; its running job dies with it
+    proc.wait()
+    proc.stderr.close()
+    res = run_cli("ariel-experiment", *args, timeout=900)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    [run] = root.glob("runs/ariel_duck_in_box_seed0-*")
+    assert _loop_trials(run) == 4
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+    assert LeRobotDatasetMetadata("local/x", root=run / "online_data").total_episodes == 4  # none twice, none lost
+
+
+def test_time_budget_stops_and_the_same_command_goes_on(tmp_path):
+    root = tmp_path / "out"
+    args = ["--experiment=backward_controller", *TOY, f"--output_dir={root}"]
+    res = run_cli("ariel-experiment", *args, "--max_hours=0.003", timeout=600)  # ~11 s: inside the first job
+    assert res.returncode == 3 and "run the same command again to go on" in res.stdout, res.stdout + res.stderr
+    res = run_cli("ariel-experiment", *args, timeout=900)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "| ARIEL | duck_in_box | 1/1 |" in (root / "reports" / "backward_controller.md").read_text()
+
+
+def test_bad_input_is_one_line(tmp_path):
+    cases = [
+        (["--experiment=fastest"], "no experiment 'fastest'"),
+        (["--scale=huge"], "no scale 'huge'"),
+        (["--experiment=limited_resets", "--methods=[sac]"], "has no method 'sac'"),
+        (["--engine=ray"], "--engine must be one of"),
+    ]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: nowhere}}\n")
+    cases.append(([f"--experiment={bad}"], "method 'm' needs policy"))
+    bad2 = tmp_path / "bad2.yaml"
+    bad2.write_text("name: x\ntargets: [duck_in_nowhere]\nseeds: [0]\nmethods: {m: {policy: prior}}\n")
+    cases.append(([f"--experiment={bad2}"], "target 'duck_in_nowhere'"))
+    for args, msg in cases:
+        res = run_cli("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], (args, res.stderr)
