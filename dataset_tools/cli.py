@@ -67,6 +67,8 @@ class ConvertRoboverseConfig:
     dataset: DatasetArgs = field(default_factory=DatasetArgs)  # --dataset.root: the dataset to write (must not exist)
     task_map: str | None = None  # TASK_IDX=task,... (a registry task, or 'task string:forward|backward')
     fps: int = 24  # frames per second of the trajectories
+    # your own tasks: a YAML file in the format of configs/tasks.yaml, extending the bundled registry
+    registry: Path | None = None
 
     def validate(self) -> None:
         if self.input is None:
@@ -84,6 +86,8 @@ class ConvertMinariConfig:
     dataset: DatasetArgs = field(default_factory=DatasetArgs)  # --dataset.root: the dataset to write (must not exist)
     task: str | None = None  # a registry task, or 'task string:forward|backward'
     fps: int = 24  # frames per second of the episodes
+    # your own tasks: a YAML file in the format of configs/tasks.yaml, extending the bundled registry
+    registry: Path | None = None
 
     def validate(self) -> None:
         if not self.minari_id:
@@ -104,6 +108,8 @@ class LabelRewardsConfig:
     interactive: bool = False  # true: ask for each episode instead of reading --labels
     # the direction of each task that is not a registry task: '{"put the cup on the saucer": forward}'
     directions: dict[str, str] = field(default_factory=dict)
+    # your own tasks: a YAML file in the format of configs/tasks.yaml, extending the bundled registry
+    registry: Path | None = None
 
     def validate(self) -> None:
         self.dataset.check()
@@ -175,7 +181,8 @@ def _convert_roboverse(cfg: ConvertRoboverseConfig) -> int:
     from .roboverse import convert_roboverse, parse_task_map
 
     root = cfg.dataset.root
-    n = convert_roboverse(cfg.input, root, parse_task_map(cfg.task_map), cfg.dataset.repo_id, cfg.fps)
+    n = convert_roboverse(cfg.input, root, parse_task_map(cfg.task_map, cfg.registry), cfg.dataset.repo_id,
+                           cfg.fps)  # fmt: skip
     print(f"converted {n} trajectories from {cfg.input} into {root}")
     return 0
 
@@ -183,7 +190,7 @@ def _convert_roboverse(cfg: ConvertRoboverseConfig) -> int:
 def _convert_minari(cfg: ConvertMinariConfig) -> int:
     from .minari_convert import convert_minari
 
-    n = convert_minari(cfg.minari_id, cfg.dataset.root, cfg.task, cfg.dataset.repo_id, cfg.fps)
+    n = convert_minari(cfg.minari_id, cfg.dataset.root, cfg.task, cfg.dataset.repo_id, cfg.fps, cfg.registry)
     print(f"converted {n} Minari episodes of {cfg.minari_id} into {cfg.dataset.root}")
     return 0
 
@@ -201,7 +208,7 @@ def _label_rewards(cfg: LabelRewardsConfig) -> int:
         labels = ask_labels(eps)
     else:
         labels = read_labels(cfg.labels)
-    label_rewards(ds, cfg.output.root, labels, cfg.directions, cfg.output.repo_id)
+    label_rewards(ds, cfg.output.root, labels, cfg.directions, cfg.output.repo_id, cfg.registry)
     n = sum(labels.values())
     print(f"labelled {len(labels)} episodes ({n} successes) into {cfg.output.root}")
     return 0

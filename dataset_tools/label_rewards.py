@@ -29,7 +29,7 @@ from lerobot_ariel.dataset_schema import (
 from lerobot_ariel.task_table import TASK_TABLE_FILE
 
 from .inspect import DatasetError
-from .task_rows import task_row
+from .task_rows import resolve_registry, task_row
 
 
 def read_labels(path: Path) -> dict[int, bool]:
@@ -71,11 +71,12 @@ def ask_labels(episodes: list[tuple[int, str, int]], ask: Callable[[str], str] =
     return out
 
 
-def task_table(tasks: list[str], directions: dict[str, str]) -> dict[str, dict]:
+def task_table(tasks: list[str], directions: dict[str, str], registry=None) -> dict[str, dict]:
     table, unknown = {}, []
+    registry = resolve_registry(registry)  # a bad --registry file is its own error, not "unknown tasks"
     for task in tasks:
         try:
-            table[task] = task_row(task, directions.get(task))[1]
+            table[task] = task_row(task, directions.get(task), registry)[1]
         except DatasetError:
             unknown.append(task)
     if unknown:
@@ -85,7 +86,7 @@ def task_table(tasks: list[str], directions: dict[str, str]) -> dict[str, dict]:
     return table
 
 
-def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[str, str], repo_id: str):
+def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[str, str], repo_id: str, registry=None):
     from lerobot.datasets.dataset_tools import add_features, recompute_stats
 
     if REWARD in ds.meta.features or DONE in ds.meta.features:
@@ -100,7 +101,7 @@ def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[st
         raise DatasetError(
             f"labels for episode(s) {extra[:10]} that the dataset does not have (0..{ds.num_episodes - 1})"
         )
-    table = task_table(list(ds.meta.tasks.index), directions)
+    table = task_table(list(ds.meta.tasks.index), directions, registry)
     episode = np.asarray(ds.hf_dataset.with_format("numpy")["episode_index"]).reshape(-1)
     last = np.r_[episode[1:] != episode[:-1], True]
     reward = np.zeros((len(episode), 1), dtype=np.float32)

@@ -45,14 +45,14 @@ def _feature_key(path: str, arr: np.ndarray) -> str:
     return "observation." + ".".join(parts)
 
 
-def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: int = 24) -> int:
+def convert_minari(dataset_id: str, root: Path, task: str, repo_id: str, fps: int = 24, registry=None) -> int:
     try:
         import minari
     except ImportError as e:
         raise DatasetError("Minari is not installed: pip install minari") from e
     if root.exists():
         raise DatasetError(f"{root} already exists; choose another --dataset.root or remove it")
-    description, row = task_row(task)
+    description, row = task_row(task, registry=registry)
     try:
         src = minari.load_dataset(dataset_id)
     except Exception as e:

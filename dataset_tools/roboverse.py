@@ -26,16 +26,17 @@ import numpy as np
 from lerobot_ariel.dataset_schema import DONE, REWARD
 
 from .inspect import DatasetError
-from .task_rows import task_row
+from .task_rows import resolve_registry, task_row
 from .writing import new_dataset
 
 REQUIRED = ("observations", "actions", "rewards", "terminals", "env_infos")
 NPY_MAGIC = b"\x93NUMPY"
 
 
-def parse_task_map(text: str) -> dict[int, dict]:
+def parse_task_map(text: str, registry=None) -> dict[int, dict]:
     """``"0=duck_in_bowl,1=take the duck out of the bowl"`` or ``"2=put the cup on the saucer:forward"``."""
     out: dict[int, dict] = {}
+    registry = resolve_registry(registry)  # --registry: the user's tasks beside the bundled ones
     for item in filter(None, (p.strip() for p in text.split(","))):
         if "=" not in item:
             raise DatasetError(f"--task_map entry {item!r} must look like 'TASK_IDX=task'")
@@ -44,7 +45,7 @@ def parse_task_map(text: str) -> dict[int, dict]:
             key = int(idx)
         except ValueError as e:
             raise DatasetError(f"--task_map entry {item!r}: {idx!r} is not an integer task_idx") from e
-        description, row = task_row(name)
+        description, row = task_row(name, registry=registry)
         out[key] = {"description": description, **row}
     if not out:
         raise DatasetError("--task_map is empty")

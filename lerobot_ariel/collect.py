@@ -38,7 +38,7 @@ from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
 from .practice import ResetFreeRule, SimTrialEnv, rollout
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .task_table import write_task_table
-from .tasks import TaskError, default_registry
+from .tasks import TaskError, TaskRegistry, load_registry
 
 _PARTIAL = ".partial"  # a trajectory file still being written
 
@@ -60,6 +60,7 @@ class CollectionConfig:
     align_yaw: bool = True  # False: the paper's scripted policy, which never turns the gripper
     next_observations: bool = False  # also store s' of the state keys (observation.next_*)
     wrong_place_prob: float = 0.0  # fraction of trajectories that carry the object to the wrong place
+    registry: str | None = None  # a user's task registry file, extending the bundled one (tasks.load_registry)
 
     @property
     def cameras(self) -> tuple[str, ...]:
@@ -102,9 +103,10 @@ class CollectionReport:
         self.external_resets += other.external_resets
 
 
-def check_tasks(tasks: list[str]) -> list[str]:
+def check_tasks(tasks: list[str], registry: TaskRegistry | str | None = None) -> list[str]:
     """Resolve task names or descriptions to forward task names, failing clearly."""
-    registry = default_registry()
+    if not isinstance(registry, TaskRegistry):
+        registry = load_registry(registry)
     out = []
     for key in tasks:
         task = registry.get(key)
@@ -226,7 +228,7 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
             progress(2 * cfg.trajectories_per_task)
         return log.report()
     obs_type = "pixels_state" if cfg.with_images else "state"
-    world = SimTrialEnv(forward, obs_type=obs_type, image_size=cfg.image_size, seed=None)
+    world = SimTrialEnv(forward, obs_type=obs_type, image_size=cfg.image_size, seed=None, registry=cfg.registry)
     policy = ScriptedPickPlacePolicy(
         world.env, ScriptedSettings(noise=cfg.noise, align_yaw=cfg.align_yaw, wrong_place_prob=cfg.wrong_place_prob)
     )
@@ -434,6 +436,10 @@ def _settings(cfg: CollectionConfig) -> dict:
     out = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(cfg).items()}
     out.pop("workers")
     out.pop("root")
+    if out["registry"] is None:
+        out.pop("registry")  # as collections before --registry existed wrote it: they still resume
+    else:  # the file's tasks decide the data, not only its name: an edited file is other settings
+        out["registry_sha1"] = hashlib.sha1(Path(out["registry"]).read_bytes()).hexdigest()
     return out
 
 
@@ -465,7 +471,9 @@ def collect(cfg: CollectionConfig, show_progress: bool = True) -> CollectionRepo
     ``work_dir(root)`` and the final dataset is the same as an uninterrupted run's."""
     import fcntl
 
-    cfg.tasks = check_tasks(cfg.tasks)
+    if cfg.registry is not None:
+        cfg.registry = str(cfg.registry)
+    cfg.tasks = check_tasks(cfg.tasks, cfg.registry)
     work = work_dir(cfg.root)
     if cfg.root.exists():
         if _collected_here(cfg):  # this very collection, complete (perhaps killed after its final rename)
@@ -531,7 +539,7 @@ def _assemble(cfg: CollectionConfig, work: Path, report: CollectionReport, start
         parts = [LeRobotDataset(f"{cfg.repo_id}-{f}", root=r) for f, r in zip(cfg.tasks, roots, strict=True)]
         # one data file per pair: packing them into shared files rewrites the growing file once per pair
         merge_datasets(parts, output_repo_id=cfg.repo_id, output_dir=out, concatenate_data=False)
-    write_task_table(out, default_registry(), cfg.tasks)
+    write_task_table(out, load_registry(cfg.registry), cfg.tasks)  # the user's tasks' rows too
     report.seconds = time.perf_counter() - start  # this run's: collection, writing and merging
     (out / "meta" / COLLECTION_FILE).write_text(
         json.dumps(

@@ -23,7 +23,7 @@ import numpy as np
 from .dataset_schema import BACKWARD, DIRECTIONS, DONE, FORWARD, REWARD, feature_value, next_key, other_direction
 from .envs.widowx_env import WidowXPickPlaceEnv
 from .errors import ArielError
-from .tasks import TaskRegistry, default_registry
+from .tasks import TaskRegistry, load_registry
 
 SCHEDULED, UNSCHEDULED = "scheduled", "unscheduled"  # why a trial started with an external reset
 
@@ -86,10 +86,10 @@ class SimTrialEnv(TrialEnv):
         obs_type: str = "state",
         image_size: int = 48,
         seed: int | None = 0,
-        registry: TaskRegistry | None = None,
+        registry: TaskRegistry | str | None = None,  # or a user's registry file (tasks.load_registry)
         **env_kwargs,
     ):
-        registry = registry or default_registry()
+        registry = registry if isinstance(registry, TaskRegistry) else load_registry(registry)
         task = registry.get(forward_task)
         if task.direction != FORWARD:
             raise TrialEnvError(

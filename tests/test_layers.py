@@ -1,4 +1,5 @@
-"""The package's layers: schema <- tasks <- sim <- envs <- policy/tools/robots <- online <- scripts, none upward."""
+"""The package's layers: schema <- tasks <- sim <- envs <- policy/tools/robots <- online <- experiments <- scripts,
+none upward."""
 
 import ast
 from pathlib import Path
@@ -12,6 +13,7 @@ LAYERS = [
     {"policies", "scripted", "practice", "collect", "replay", "dataset_txn", "dataset_tools"}
     | {"robots", "teleoperators"},
     {"online"},
+    {"experiments"},
     {"scripts"},
 ]
 

@@ -9,7 +9,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 
 from ..dataset_schema import ACTION, CAMERA, ENV_STATE_DIM, ENV_TO_FEATURE, STATE_NAMES
-from ..tasks import default_registry
+from ..tasks import TaskRegistry, load_registry
 from .widowx_env import check_image_size, check_obs_type
 
 GYM_NAMESPACE = "gym_ariel_widowx"
@@ -25,9 +25,17 @@ class ArielWidowXEnvConfig(EnvConfig):
     (``"put the duck in the bowl"``); ``ariel-scripted-eval --list=true`` prints them all. Several tasks,
     comma-separated, or a split (``train``, ``test``, ``all``: both directions) make lerobot-eval
     evaluate each task in turn and report it as its own group, named by the task.
+
+    ``registry`` is a YAML file of the user's own objects, containers and pairs, in the format of
+    ``configs/tasks.yaml`` (README, "Your own tasks"): it extends the bundled registry, so ``task`` may name
+    the user's tasks and the bundled ones alike.
     """
 
     task: str | None = "duck_in_bowl"
+    # --env.registry=my_tasks.yaml: your own objects, containers and (object, container) pairs, in the format of
+    # configs/tasks.yaml. It EXTENDS the bundled registry (every section optional; its pairs may use the bundled
+    # objects and containers); a name the bundled registry already has is an error. None: the bundled one alone.
+    registry: str | None = None
     fps: int = 24
     episode_length: int = 40
     obs_type: str = "pixels_agent_pos"
@@ -51,7 +59,11 @@ class ArielWidowXEnvConfig(EnvConfig):
             raise ValueError(f"episode_length must be at least 1, got {self.episode_length}")
         if self.solver_iterations < 1:
             raise ValueError(f"solver_iterations must be at least 1, got {self.solver_iterations}")
-        self.task = ",".join(resolve_tasks(self.task))  # fails early, listing the known tasks
+        if self.registry is not None and not str(self.registry).strip():
+            self.registry = None
+        if self.registry is not None:
+            self.registry = str(self.registry)
+        self.task = ",".join(resolve_tasks(self.task, self.registry))  # fails early, listing the known tasks
         if self.obs_type.startswith("pixels"):
             self.features[f"pixels.{CAMERA}"] = PolicyFeature(
                 type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3)
@@ -107,6 +119,7 @@ class ArielWidowXEnvConfig(EnvConfig):
             "terminate_on_success": self.terminate_on_success,
             "solver_iterations": self.solver_iterations,
             "seed": self.seed,
+            "registry": self.registry,  # a path: gym.make's kwargs also travel to async env processes
             "max_episode_steps": self.episode_length,
         }
 
@@ -114,9 +127,12 @@ class ArielWidowXEnvConfig(EnvConfig):
 SPLITS = ("train", "test", "all")
 
 
-def resolve_tasks(spec: str | None) -> list[str]:
-    """Task names for a task, a comma-separated list, or a split (both directions of each pair)."""
-    registry = default_registry()
+def resolve_tasks(spec: str | None, registry: TaskRegistry | str | None = None) -> list[str]:
+    """Task names for a task, a comma-separated list, or a split (both directions of each pair).
+
+    ``registry``: a registry, or the path of a user's registry file extending the bundled one (None: bundled)."""
+    if not isinstance(registry, TaskRegistry):
+        registry = load_registry(registry)
     if spec in SPLITS:
         return registry.names(split=None if spec == "all" else spec)
     names = []

@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from ..dataset_schema import ACTION_NAMES, BACKWARD, CAMERA, STATE_NAMES
 from ..sim.scene import PickPlaceScene, SceneSettings
-from ..tasks import Task, TaskError, TaskRegistry, default_registry
+from ..tasks import Task, TaskError, TaskRegistry, load_registry
 
 OBS_TYPES = ("pixels", "pixels_agent_pos", "state", "pixels_state")
 IMAGE_SIZES = (48, 64, 128)
@@ -39,6 +39,9 @@ class WidowXPickPlaceEnv(gym.Env):
     container). ``reset_arm()`` is the arm-only reset used between reset-free trials. With
     ``reset_free=True``, ``reset()`` after the first one only resets the arm, unless the scene needs an
     external reset or ``options={"external_reset": True}``.
+
+    ``registry``: the task registry, or the path of a user's registry file (the bundled registry extended by
+    it, ``tasks.load_registry``); None: the bundled one.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 24}
@@ -54,14 +57,15 @@ class WidowXPickPlaceEnv(gym.Env):
         terminate_on_success: bool = False,
         solver_iterations: int | None = None,
         seed: int | None = None,
-        registry: TaskRegistry | None = None,
+        registry: TaskRegistry | str | None = None,
         scene_settings: SceneSettings | None = None,
     ):
         check_obs_type(obs_type)
         check_image_size(image_size)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"unsupported render_mode {render_mode!r}; use 'rgb_array'")
-        self.registry = registry or default_registry()
+        # a registry, or the path of a user's registry file that extends the bundled one (None: the bundled one)
+        self.registry = registry if isinstance(registry, TaskRegistry) else load_registry(registry)
         self._task: Task = self.registry.get(task)
         self.obs_type = obs_type
         self.image_size = image_size

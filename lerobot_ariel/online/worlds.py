@@ -11,7 +11,7 @@ from dataclasses import replace
 
 from ..dataset_schema import FORWARD
 from ..practice import SimTrialEnv, TrialEnv
-from ..tasks import default_registry
+from ..tasks import load_registry
 from .config import FinetuneConfig, FinetuneError
 from .trial_env import ClassifierReward, HumanSuccessLabel, RobotTrialEnv, SimSuccess, lerobot_reward_classifier
 
@@ -19,10 +19,13 @@ from .trial_env import ClassifierReward, HumanSuccessLabel, RobotTrialEnv, SimSu
 def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[TrialEnv, TrialEnv | None]:
     """(training world, evaluation world or None) for ``cfg``; the policy reads ``obs_type`` observations."""
     if cfg.robot is None:
-        env = SimTrialEnv(cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed)
+        registry = load_registry(cfg.env.registry)  # --env.registry: the user's tasks beside the bundled ones
+        env = SimTrialEnv(cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed, registry=registry)
         ev = None
         if cfg.eval_episodes:
-            ev = SimTrialEnv(cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed + 1)
+            ev = SimTrialEnv(
+                cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed + 1, registry=registry
+            )
         return env, ev
     if obs_type != "pixels_agent_pos":
         raise FinetuneError(
@@ -46,14 +49,16 @@ def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[Tr
 def _robot_world(cfg: FinetuneConfig, robot_cfg, seed: int) -> RobotTrialEnv:
     from lerobot.robots.utils import make_robot_from_config
 
-    registry = default_registry()
+    # --env.registry (or, given alone, --robot.registry of widowx_sim): the user's tasks beside the bundled ones
+    path = cfg.env.registry or getattr(robot_cfg, "registry", None)
+    registry = load_registry(path)
     task = registry.get(cfg.env.task)
     if task.direction != FORWARD:
         raise FinetuneError(f"{cfg.env.task!r} is a backward task; give its forward task {task.reverse!r} as --task")
     if robot_cfg.type == "widowx_sim":
         # the loop resets the scene itself (and counts it): the sim's own stand-ins for a person stay off
         robot_cfg = replace(robot_cfg, task=task.name, seed=seed, reset_after_success_s=0.0,
-                            reset_when_unreachable=False)  # fmt: skip
+                            reset_when_unreachable=False, registry=path)  # fmt: skip
     robot = make_robot_from_config(robot_cfg)
     robot.connect()
     source = cfg.reward.source

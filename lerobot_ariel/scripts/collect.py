@@ -1,6 +1,7 @@
 """``ariel-collect``: reset-free scripted collection of multi-task prior data into a LeRobotDataset.
 
     ariel-collect --dataset.root=data/prior [--tasks=train] [--trajectories_per_task=512] [--workers=2]
+    ariel-collect --dataset.root=data/mine --registry=my_tasks.yaml --tasks=crate_in_bowl   # your own tasks
 
 Each forward task and its backward task are practised by the noisy scripted policy in one scene,
 switching direction on success, with an external reset every ``--external_reset_every``
@@ -19,9 +20,10 @@ import logging
 import os
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ..cli_common import DatasetArgs, UsageError, at_least, run, task_names
-from ..tasks import TaskError, default_registry
+from ..tasks import TaskError, load_registry
 
 PROG = "ariel-collect"
 
@@ -33,6 +35,9 @@ class CollectConfig:
     # --dataset.root: where to write the dataset (must not exist; an interrupted run of the same command resumes)
     dataset: DatasetArgs = field(default_factory=DatasetArgs)
     tasks: str = "train"  # forward tasks: a split (train, test, all) or comma-separated task names/descriptions
+    # your own objects, containers and pairs: a YAML file in the format of configs/tasks.yaml that EXTENDS the
+    # bundled registry (as --env.registry of lerobot-eval and ariel-finetune); its tasks go into the task table
+    registry: Path | None = None
     trajectories_per_task: int = 512  # per forward and per backward task
     steps: int = 30  # steps per trajectory (paper: 30)
     image_size: int = 48  # camera frame size in pixels: 48, 64 or 128
@@ -62,7 +67,7 @@ class CollectConfig:
 def collect_command(args: CollectConfig) -> int:
     from ..collect import CollectionConfig, collect
 
-    registry = default_registry()
+    registry = load_registry(args.registry)
     tasks = task_names(args.tasks, registry, forward_only=True)
     import datasets
 
@@ -84,6 +89,7 @@ def collect_command(args: CollectConfig) -> int:
         align_yaw=args.align_yaw,
         next_observations=args.next_observations,
         wrong_place_prob=args.wrong_place_prob,
+        registry=None if args.registry is None else str(args.registry),
     )
     report = collect(cfg)
     print("\n| task | direction | trajectories | success rate |\n|---|---|---:|---:|")

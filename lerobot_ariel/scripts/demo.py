@@ -20,7 +20,7 @@ from ..cli_common import UsageError, at_least, run
 from ..dataset_schema import FORWARD
 from ..practice import ResetFreeRule, SimTrialEnv
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
-from ..tasks import TaskError, default_registry
+from ..tasks import TaskError, load_registry
 
 PROG = "ariel-demo"
 
@@ -30,6 +30,9 @@ class DemoConfig:
     """What to practise and where to save it."""
 
     task: str = "duck_in_bowl"  # forward or backward task, by name or description
+    # your own objects, containers and pairs: a YAML file in the format of configs/tasks.yaml, extending the bundled
+    # registry (as --env.registry of lerobot-eval), so --task may be one of yours
+    registry: Path | None = None
     trials: int = 6  # trials (trajectories) to run
     steps: int = 30  # steps per trial
     external_reset_every: int = 80  # an external reset of the scene every N trials
@@ -47,9 +50,10 @@ class DemoConfig:
 
 def demo(args: DemoConfig) -> int:
     try:
-        task = default_registry().get(args.task)
+        registry = load_registry(args.registry)
+        task = registry.get(args.task)
         forward = task.name if task.direction == FORWARD else task.reverse
-        world = SimTrialEnv(forward, obs_type="state", seed=None, render_size=args.render_size)
+        world = SimTrialEnv(forward, obs_type="state", seed=None, render_size=args.render_size, registry=registry)
     except (TaskError, ValueError) as e:
         raise UsageError(str(e)) from None
     env = world.env

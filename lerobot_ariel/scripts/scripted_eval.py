@@ -19,7 +19,7 @@ from tqdm import tqdm
 from ..cli_common import UsageError, at_least, run, task_names
 from ..envs.widowx_env import WidowXPickPlaceEnv
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
-from ..tasks import TaskError, TaskRegistry, default_registry
+from ..tasks import TaskError, TaskRegistry, load_registry
 
 PROG = "ariel-scripted-eval"
 
@@ -54,7 +54,9 @@ class ScriptedEvalConfig:
     steps: int = 30  # steps per episode (the paper's prior data: 30)
     noise: str = "0,0.1"  # comma-separated noise levels (std of the Gaussian action noise)
     seed: int = 0  # random seed: episode i starts from layout seed + i
-    registry: Path | None = None  # a task registry YAML (none: the bundled one)
+    # your own objects, containers and pairs: a YAML file in the format of configs/tasks.yaml that EXTENDS the
+    # bundled registry (none: the bundled one alone); --tasks=train/test/all then include its pairs
+    registry: Path | None = None
     output: Path | None = None  # also write the figures to this JSON file
     list: bool = False  # true: list the tasks and exit
 
@@ -64,7 +66,7 @@ class ScriptedEvalConfig:
 
 def scripted_eval(args: ScriptedEvalConfig) -> int:
     try:
-        registry = TaskRegistry.from_file(args.registry) if args.registry else default_registry()
+        registry = load_registry(args.registry)
         if args.list:
             for t in registry.tasks.values():
                 print(f"{t.name:28s} {t.direction:8s} {t.split:5s} {t.description}")

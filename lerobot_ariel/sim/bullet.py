@@ -7,6 +7,7 @@ process, and holds the physics settings of the paper's simulator in one place.
 from __future__ import annotations
 
 import contextlib
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,8 @@ class Bullet:
 
     @staticmethod
     def data_path(relative: str) -> str:
-        return f"{pybullet_data.getDataPath()}/{relative}"
+        """A path inside ``pybullet_data``; an absolute path (a user's own mesh) as it is."""
+        return os.path.join(pybullet_data.getDataPath(), relative)
 
     def step(self, n: int) -> None:
         step = self.client.stepSimulation

@@ -123,15 +123,18 @@ class PickPlaceScene:
         """A point in the spawn area outside the container and clear of ``taken`` circles."""
         s = self.settings
         cpos, _ = self.sim.pose(self.container.uid)
-        for _ in range(tries):
-            xy = rng.uniform(np.add(s.spawn_low, radius), np.subtract(s.spawn_high, radius))
+        low, high = np.add(s.spawn_low, radius), np.subtract(s.spawn_high, radius)
+        for _ in range(tries if np.all(low < high) else 0):  # an object wider than the spawn area: no try
+            xy = rng.uniform(low, high)
             if self._near_container(xy, cpos[:2], radius + s.clearance):
                 continue
             if all(np.linalg.norm(xy - q) > r + radius + s.clearance for q, r in taken):
                 return xy
-        raise RuntimeError(
-            "could not place the objects without overlap: the spawn area is too small for this scene; "
-            "enlarge SceneSettings.spawn_low/spawn_high"
+        sizes = ", ".join(f"{n} {2 * b.radius:.3f} m" for n, b in self.objects.items())
+        raise TaskError(
+            f"could not place the objects of task {self.task.name!r} without overlap beside its container "
+            f"{self.container_spec.name!r} (objects' widths: {sizes}): the spawn area is too small for them; use "
+            "smaller objects or containers in the task registry, or enlarge SceneSettings.spawn_low/spawn_high"
         )
 
     def _near_container(self, xy: np.ndarray, cxy: np.ndarray, margin: float) -> bool:

@@ -24,6 +24,9 @@ class WidowXSimConfig(RobotConfig):
     # container and distractors; a forward task starts with the object outside the container, a backward
     # one inside. ``WidowXSim.set_task`` switches to the paired reverse task without a new scene.
     task: str = "duck_in_bowl"
+    # --robot.registry=my_tasks.yaml: your own objects, containers and pairs (the format of configs/tasks.yaml),
+    # extending the bundled registry, so that ``task`` may be one of yours. None: the bundled registry alone.
+    registry: str | None = None
     # Side of the square "top" camera image (pixels): 48, 64 or 128
     image_size: int = 48
     # Seed of the first layout; later layouts continue the same random stream
@@ -48,6 +51,8 @@ class WidowXSimConfig(RobotConfig):
             raise WidowXSimConfigError(
                 f"--robot.reset_after_success_s must be >= 0 (0 turns it off), got {self.reset_after_success_s}"
             )
-        from ...tasks import default_registry
+        from ...tasks import load_registry
 
-        self.task = default_registry().get(self.task).name  # an unknown task fails here, in one line
+        if self.registry is not None:
+            self.registry = str(self.registry) if str(self.registry).strip() else None
+        self.task = load_registry(self.registry).get(self.task).name  # an unknown task fails here, in one line

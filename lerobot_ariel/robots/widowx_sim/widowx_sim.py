@@ -104,7 +104,10 @@ class WidowXSim(Robot):
         if self.is_connected:
             raise DeviceAlreadyConnectedError(f"{self} is already connected")
         self.env = WidowXPickPlaceEnv(
-            task=self.config.task, obs_type="pixels_agent_pos", image_size=self.config.image_size
+            task=self.config.task,
+            obs_type="pixels_agent_pos",
+            image_size=self.config.image_size,
+            registry=self.config.registry,
         )
         self.actions_sent = self.actions_refused = self.auto_resets = 0
         self.tcp_travel_m = 0.0
