@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 
-def swapped_registry(target: str, objects: list[str]):
-    """The default registry plus (object, the target's container) pairs it lacks; the swapped tasks' names."""
-    from ..tasks import TaskRegistry, default_registry
+def swapped_registry(target: str, objects: list[str], registry_file: str | None = None):
+    """The registry plus (object, the target's container) pairs it lacks; the swapped tasks' names."""
+    from ..tasks import TaskRegistry, load_registry
 
-    base = default_registry()
+    base = load_registry(registry_file)
     task = base.get(target)
     have = {(t.object, t.container) for t in base.tasks.values()}
     pairs = [
@@ -90,6 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--objects", required=True, help="comma-separated registry objects to swap in")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--registry", default=None, help="the user's task registry file the run used")
     args = p.parse_args(argv)
     import logging
 
@@ -97,7 +98,7 @@ def main(argv: list[str] | None = None) -> None:
     cfg = json.loads((args.run / "finetune_config.json").read_text())
     target = cfg["env"]["task"]
     steps = int(cfg.get("trajectory_length", 40))
-    registry, task, names = swapped_registry(target, args.objects.split(","))
+    registry, task, names = swapped_registry(target, args.objects.split(","), args.registry)
     rows = []
     for trial in [int(t) for t in args.trials.split(",") if t]:
         ckpt = checkpoint_dir(args.run, trial)

@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from ..errors import ArielError
-from ..tasks import TaskError, default_registry
+from ..tasks import TaskError, load_registry
 
 POLICIES = ("prior", "target", "prior_demos", "demos", "scratch")
 KINDS = ("online", "generalization", "backward")
@@ -72,7 +72,7 @@ def available() -> list[str]:
     return sorted(p.stem for p in experiments_dir().glob("*.yaml") if p.name != SCALES_FILE)
 
 
-def load_experiment(name_or_path: str) -> ExperimentSpec:
+def load_experiment(name_or_path: str, registry_file: str | Path | None = None) -> ExperimentSpec:
     path = Path(name_or_path)
     if not path.suffix:
         path = experiments_dir() / f"{name_or_path}.yaml"
@@ -91,7 +91,10 @@ def load_experiment(name_or_path: str) -> ExperimentSpec:
     kind = data.get("kind", "online")
     if kind not in KINDS:
         raise ExperimentError(f"{where}: kind must be one of {KINDS}, got {kind!r}")
-    registry = default_registry()
+    try:
+        registry = load_registry(registry_file)
+    except TaskError as e:
+        raise ExperimentError(str(e)) from None
     for t in data["targets"]:
         try:
             task = registry.get(t)
@@ -164,12 +167,18 @@ def _exe(name: str) -> str:
 class Planner:
     """Jobs for experiments at one scale, under one sweep folder; shared jobs are planned once."""
 
-    def __init__(self, root: Path, scale: dict, scale_name: str):
+    def __init__(self, root: Path, scale: dict, scale_name: str, registry_file: str | Path | None = None):
         self.root = Path(root)
         self.scale = scale
         self.scale_name = scale_name
         self.jobs: dict[str, Job] = {}
-        self.registry = default_registry()
+        # the user's registry file (--registry): its path and content join the settings hashes of the jobs
+        # (only when given, so the bundled registry's job names stay as they are)
+        self.registry_file = str(Path(registry_file).resolve()) if registry_file else None
+        self.registry = load_registry(self.registry_file)
+        self.registry_digest = (
+            hashlib.sha256(Path(self.registry_file).read_bytes()).hexdigest()[:12] if self.registry_file else None
+        )
 
     def add(self, job: Job) -> Job:
         return self.jobs.setdefault(job.key, job)
@@ -177,7 +186,11 @@ class Planner:
     # ---- data ----------------------------------------------------------------------------------
     def collect(self, name: str, settings: dict, tasks: str | None = None) -> Job:
         settings = {**settings, **({"tasks": tasks} if tasks else {})}
-        key = _key("data", name, settings)
+        if self.registry_file:
+            settings["registry"] = self.registry_file
+        key = _key(
+            "data", name, {**settings, **({"registry_digest": self.registry_digest} if self.registry_file else {})}
+        )
         root = self.root / key
         argv = [_exe("ariel-collect"), f"--dataset.root={root}", f"--dataset.repo_id=local/{name}", *_flags(settings)]
         return self.add(Job(key, "collect", argv, info={"dataset": str(root)}))
@@ -279,6 +292,10 @@ class Planner:
         extra = sorted({t for t in self.scale["generalization"].get("trials", []) if t % every})
         if extra:
             settings["save_at"] = extra
+        if self.registry_file:
+            settings["env.registry"] = self.registry_file
+            settings["registry_digest"] = self.registry_digest  # popped below: part of the key, not a flag
+        digest = settings.pop("registry_digest", None)
         key = _key(
             "runs",
             f"{method.name}_{target}_seed{seed}",
@@ -287,6 +304,7 @@ class Planner:
                 "data": data.key if data else None,
                 "settings": settings,
                 "demos": demos.key if (use_demos and demos) else None,
+                **({"registry": digest} if digest else {}),
             },
         )
         out = self.root / key
@@ -329,6 +347,7 @@ class Planner:
             f"--objects={','.join(exp.objects)}",
             f"--episodes={settings['episodes']}",
             f"--seed={run.info['seed']}",
+            *([f"--registry={self.registry_file}"] if self.registry_file else []),
         ]
         return self.add(Job(key, "generalization", argv, deps=[run.key], info={**run.info, "result": str(out)}))
 

@@ -42,6 +42,9 @@ class ExperimentConfig:
     max_hours: float | None = None  # stop launching jobs after this, and interrupt running ones (they resume)
     seeds: list[int] | None = None  # instead of the experiments' seeds
     targets: list[str] | None = None  # instead of the experiments' targets (your own tasks, say)
+    # your own objects, containers and pairs (the format of configs/tasks.yaml, extending the bundled registry):
+    # given to every collection (--registry) and fine-tuning (--env.registry) of the sweep
+    registry: Path | None = None
     methods: list[str] | None = None  # only these methods of each experiment
     report_only: bool = False  # write the reports of what has finished, run nothing
     dry_run: bool = False  # list the jobs and their state, run nothing
@@ -60,7 +63,7 @@ def _specs(cfg: ExperimentConfig):
     names = available() if cfg.experiment == "all" else [n.strip() for n in cfg.experiment.split(",") if n.strip()]
     specs = []
     for name in names:
-        spec = load_experiment(name)
+        spec = load_experiment(name, cfg.registry)
         if cfg.seeds:
             spec.seeds = list(cfg.seeds)
         if cfg.targets:
@@ -79,7 +82,7 @@ def experiment_command(cfg: ExperimentConfig) -> int:
     cfg.validate()
     scale = load_scale(cfg.scale, cfg.scales_file)
     root = cfg.output_dir.resolve()
-    planner = Planner(root, scale, cfg.scale)
+    planner = Planner(root, scale, cfg.scale, cfg.registry)
     specs = _specs(cfg)
     plans = {s.name: planner.plan(s) for s in specs}
     jobs = planner.closure([j for p in plans.values() for j in p])

@@ -39,13 +39,21 @@ def finetune(cfg: FinetuneConfig):
     finally:
         runner.close()  # whatever ended the run (Ctrl+C included), a robot is disconnected as its config says
     s = runner.summary()
-    print("\n| | forward (target) | backward (reset) |\n|---|---:|---:|")
+    n = cfg.eval_episodes
+    print(f"\n| {n} episodes per direction, ± standard error | forward (target) | backward (reset) |\n|---|---:|---:|")
     for when in ("eval_before", "eval_after"):
         row = s[when]
-        print(f"| {when.replace('eval_', '')} | {row.get('forward_success', float('nan')):.2f} | "
-              f"{row.get('backward_success', float('nan')):.2f} |")  # fmt: skip
+        cells = [_rate(row.get(f"{d}_success"), n) for d in ("forward", "backward")]
+        print(f"| {when.replace('eval_', '')} | {cells[0]} | {cells[1]} |")
     print(f"\n{s['trials']} trials, {s['interventions']} interventions, {s['updates']} updates, "
           f"{s['wall_s'] / 60:.1f} min; final policy: {cfg.output_dir}/final/pretrained_model")  # fmt: skip
+
+
+def _rate(p: float | None, n: int) -> str:
+    """A success rate with its binomial standard error over ``n`` episodes."""
+    if p is None or not n:
+        return "-"
+    return f"{p:.2f} ± {(p * (1 - p) / n) ** 0.5:.2f}"
 
 
 def main():
