@@ -3,17 +3,19 @@
 #   1. collect a small multi-task prior dataset with the noisy, sometimes-wrong scripted policy (reset-free),
 #   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe, shortened),
 #   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings),
-#   4. print the before/after table (episodic success of the target task and its reset task).
-# Everything lands in outputs/quickstart/ (removed first). Set QUICK_* to scale it.
+#   4. print the before/after table: episodic success of the target task and its reset task, 50 episodes per
+#      direction from fresh layouts, with standard errors.
+# Everything lands in outputs/quickstart/ (removed first; QUICK_OUT moves it). Set QUICK_* to scale it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash .ci/setup.sh
 export HF_HUB_OFFLINE=1
 
-OUT=outputs/quickstart
+OUT=${QUICK_OUT:-outputs/quickstart}
 TRAJ=${QUICK_TRAJECTORIES:-60}      # per training task (16 tasks x 30 steps each)
 STEPS=${QUICK_TRAIN_STEPS:-1500}    # lerobot-train steps at batch 1024
-TRIALS=${QUICK_TRIALS:-160}         # online trials of 40 steps
+TRIALS=${QUICK_TRIALS:-300}         # online trials of 40 steps
+EPISODES=${QUICK_EVAL_EPISODES:-50} # evaluation episodes per direction, before and after
 TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
 rm -rf "$OUT"
 mkdir -p "$OUT"
@@ -33,6 +35,7 @@ echo "trained: $OUT/offline/checkpoints/last/pretrained_model (log: $OUT/train.l
 echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40)"
 .venv/bin/ariel-finetune --policy.path="$OUT/offline/checkpoints/last/pretrained_model" --env.type=ariel_widowx \
   --env.task="$TARGET" --prior.root="$OUT/prior" --output_dir="$OUT/finetune" --total_trials="$TRIALS" \
-  --external_reset_every=40 --warmup_trajectories=20 --eval_every=40 --eval_episodes=10
+  --external_reset_every=40 --warmup_trajectories=20 --updates_per_trajectory=10 --eval_every=100 \
+  --eval_episodes="$EPISODES"
 
 echo "done in $(( ($(date +%s) - start) / 60 )) min; plots: $OUT/finetune/success.png, $OUT/finetune/interventions.png"

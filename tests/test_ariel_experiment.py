@@ -55,7 +55,8 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert "| ARIEL | " in gen and "| Target data only | " in gen and "after 2 trials | after 4 trials" in gen
     assert "mug_in_box" in gen  # the duck swapped for an unseen object, in the target's box
     # the baselines ran as the loop's configurations: R3L's perturbation agent, fixed indices, a fresh policy
-    configs = {p.parent.name.rsplit("-", 1)[0]: json.loads(p.read_text()) for p in root.glob("runs/*/finetune_config.json")}
+    files = root.glob("runs/*/finetune_config.json")
+    configs = {p.parent.name.rsplit("-", 1)[0]: json.loads(p.read_text()) for p in files}
     assert configs["r3l_duck_in_box_seed0"]["method"] == "r3l"
     assert configs["multitask_rl_duck_in_box_seed0"]["method"] == "fixed_task"
     assert configs["awac_scratch_duck_in_box_seed0"]["from_scratch"] is True

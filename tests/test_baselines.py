@@ -39,7 +39,8 @@ def test_fixed_task_fine_tunes_the_reserved_index_and_never_searches(offline_res
     assert [h["z_task"] for h in st.history] == [FWD if h["direction"] == "forward" else BWD for h in st.history]
     assert not any(h["refit"] for h in st.history)
     assert {h["direction"] for h in st.history} == {"forward", "backward"}  # it switches on success, as ARIEL
-    assert st.updates == 2 * 7 and any(not torch.equal(a, b) for a, b in zip(before, ft.policy.actor.parameters()))
+    assert st.updates == 2 * 7
+    assert any(not torch.equal(a, b) for a, b in zip(before, ft.policy.actor.parameters(), strict=True))
     final = json.loads((tmp_path / "run" / "final" / "pretrained_model" / "config.json").read_text())
     assert FWD not in final["task_embeddings"]  # the fixed index is its own one-hot
     saved = json.loads((tmp_path / "run" / "loop_state.json").read_text())["cem"]["forward"]
@@ -68,7 +69,8 @@ def test_r3l_alternates_every_trial_and_trains_a_perturbation_agent_on_novelty(o
     st = ft.run(progress=False)
     assert [h["direction"] for h in st.history] == ["forward", "backward"] * 4
     assert all(h["z_task"] == FWD for h in st.history if h["direction"] == "forward")
-    assert any(not torch.equal(a, b) for a, b in zip(pert_before, ft.perturbation.policy.actor.parameters()))
+    after = ft.perturbation.policy.actor.parameters()
+    assert any(not torch.equal(a, b) for a, b in zip(pert_before, after, strict=True))
     rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     novelty = [r["perturbation_novelty"] for r in rows if "perturbation_novelty" in r]
     assert novelty and all(0.0 <= v <= 1.0 for v in novelty)
@@ -76,8 +78,9 @@ def test_r3l_alternates_every_trial_and_trains_a_perturbation_agent_on_novelty(o
     cfg2 = finetune_config(policy_dir, tmp_path / "run", prior=type("P", (), {"root": prior}), method="r3l",
                            total_trials=8, resume=True, **_small())  # fmt: skip
     ft2 = Finetuner(cfg2, env=ScheduledEnv(lambda trial, d: False))
-    for a, b in zip(ft.perturbation.policy.state_dict().values(), ft2.perturbation.policy.state_dict().values()):
-        assert torch.equal(a, b)
+    saved, loaded = ft.perturbation.policy.state_dict(), ft2.perturbation.policy.state_dict()
+    pairs = zip(saved.values(), loaded.values(), strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
     # resuming it as another method is refused in one line
     cfg3 = finetune_config(policy_dir, tmp_path / "run", prior=type("P", (), {"root": prior}), method="ariel",
                            total_trials=8, resume=True, **_small())  # fmt: skip
