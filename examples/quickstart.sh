@@ -2,7 +2,9 @@
 # The README's main job on the embedded default (local data, the sim, CPU), end to end with the stock CLIs:
 #   1. collect a small multi-task prior dataset with the noisy, sometimes-wrong scripted policy (reset-free),
 #   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe, shortened),
-#   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings),
+#   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings; the
+#      training trials act with the mean action, --explore=false: with this short offline phase the sampled
+#      actions succeed too rarely for CEM to refit, benchmarks/RESULTS.md "quickstart"),
 #   4. print the before/after table: episodic success of the target task and its reset task, 50 episodes per
 #      direction from fresh layouts, with standard errors.
 # Everything lands in outputs/quickstart/ (removed first; QUICK_OUT moves it). Set QUICK_* to scale it.
@@ -12,8 +14,8 @@ bash .ci/setup.sh
 export HF_HUB_OFFLINE=1
 
 OUT=${QUICK_OUT:-outputs/quickstart}
-TRAJ=${QUICK_TRAJECTORIES:-60}      # per training task (16 tasks x 30 steps each)
-STEPS=${QUICK_TRAIN_STEPS:-1500}    # lerobot-train steps at batch 1024
+TRAJ=${QUICK_TRAJECTORIES:-150}     # per training task (16 tasks x 30 steps each): the README's state recipe
+STEPS=${QUICK_TRAIN_STEPS:-1000}    # lerobot-train steps at batch 1024 (the recipe's 3,000 take 17 min here)
 TRIALS=${QUICK_TRIALS:-300}         # online trials of 40 steps
 EPISODES=${QUICK_EVAL_EPISODES:-50} # evaluation episodes per direction, before and after
 TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
@@ -35,7 +37,7 @@ echo "trained: $OUT/offline/checkpoints/last/pretrained_model (log: $OUT/train.l
 echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40)"
 .venv/bin/ariel-finetune --policy.path="$OUT/offline/checkpoints/last/pretrained_model" --env.type=ariel_widowx \
   --env.task="$TARGET" --prior.root="$OUT/prior" --output_dir="$OUT/finetune" --total_trials="$TRIALS" \
-  --external_reset_every=40 --warmup_trajectories=20 --updates_per_trajectory=10 --eval_every=100 \
-  --eval_episodes="$EPISODES"
+  --external_reset_every=40 --warmup_trajectories=20 --updates_per_trajectory=10 --explore=false \
+  --eval_every=100 --eval_episodes="$EPISODES"
 
 echo "done in $(( ($(date +%s) - start) / 60 )) min; plots: $OUT/finetune/success.png, $OUT/finetune/interventions.png"
