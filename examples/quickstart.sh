@@ -15,7 +15,7 @@ export HF_HUB_OFFLINE=1
 
 OUT=${QUICK_OUT:-outputs/quickstart}
 TRAJ=${QUICK_TRAJECTORIES:-150}     # per training task (16 tasks x 30 steps each): the README's state recipe
-STEPS=${QUICK_TRAIN_STEPS:-1000}    # lerobot-train steps at batch 1024 (the recipe's 3,000 take 17 min here)
+STEPS=${QUICK_TRAIN_STEPS:-1000}    # lerobot-train steps at batch 1024 (the recipe's 3,000: 10-20 min on 2 cores)
 TRIALS=${QUICK_TRIALS:-300}         # online trials of 40 steps
 EPISODES=${QUICK_EVAL_EPISODES:-50} # evaluation episodes per direction, before and after
 TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
