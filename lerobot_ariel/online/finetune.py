@@ -13,6 +13,10 @@
     9      switch direction if the trial succeeded             (practice.ResetFreeRule.next_direction)
    10      AWAC updates on prior + online batches                                       (train)
 
+The paper's baselines are configurations of this loop, not copies of it (``config.METHODS``): a fixed task
+vector per direction instead of CEM (``--method=fixed_task``: Multi-task RL, the oracle, AWAC from scratch
+with ``--from_scratch``), and R3L's perturbation agent running the backward trials (``--method=r3l``, ``r3l.py``).
+
 Around it, and kept out of the way: the run's files and resume (``run_state.py``), metrics, summary
 and plots (``metrics.py``), the optional acting-actor variants (``actors.py``), the online dataset
 (``recorder.py``), the replay buffer (``buffer.py``).
