@@ -15,6 +15,10 @@ from _cli import run_cli
 
 from lerobot_ariel.experiments.plan import available
 
+# the module's sweep (about 30 short jobs) runs in the first test's set-up: on a shared 2-core machine that
+# can pass pytest-timeout's 600 s default
+pytestmark = pytest.mark.timeout(1800)
+
 TOY = ["--scale=toy", "--seeds=[0]", "--targets=[duck_in_box]"]
 EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "sample_efficiency", "transfer_with_demos"]
 
