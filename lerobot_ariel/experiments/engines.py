@@ -80,6 +80,17 @@ def command_for(root: Path, job: Job) -> list[str] | None:
     return job.argv  # finetune (--resume=true), generalization (rewritten whole)
 
 
+def _prepare(root: Path, job: Job, res: SweepResult) -> list[str] | None:
+    """The command to start ``job`` with, its folder's parent made; None (and marked done) if it is done."""
+    argv = command_for(root, job)
+    if argv is None:
+        mark_done(root, job, 0.0, job.argv)
+        res.done.append(job.key)
+        return None
+    job.folder(root).parent.mkdir(parents=True, exist_ok=True)
+    return argv
+
+
 def mark_done(root: Path, job: Job, wall_s: float, argv: list[str]) -> None:
     path = marker(root, job)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -140,14 +151,11 @@ def run_local(
                 elif len(running) < workers and all(d in res.done for d in deps):
                     pending.remove(key)
                     job = by_key[key]
-                    argv = command_for(root, job)
+                    argv = _prepare(root, job, res)
                     if argv is None:
-                        mark_done(root, job, 0.0, job.argv)
-                        res.done.append(key)
                         continue
                     log = log_path(root, job)
                     log.parent.mkdir(parents=True, exist_ok=True)
-                    job.folder(root).parent.mkdir(parents=True, exist_ok=True)
                     fh = open(log, "a")  # noqa: SIM115 - closed when the job ends
                     fh.write(f"$ {' '.join(argv)}\n")
                     fh.flush()
@@ -238,12 +246,9 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None)
         for key in ready:
             pending.remove(key)
             job = by_key[key]
-            argv = command_for(root, job)
+            argv = _prepare(root, job, res)
             if argv is None:
-                mark_done(root, job, 0.0, job.argv)
-                res.done.append(key)
                 continue
-            job.folder(root).parent.mkdir(parents=True, exist_ok=True)
             fn = submitit.helpers.CommandFunction(argv, env=_env(args.cpus_per_task))
             wave.append((key, argv, time.time(), executor.submit(fn)))
         for key, argv, start, sjob in wave:
