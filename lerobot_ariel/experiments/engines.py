@@ -110,9 +110,12 @@ def mark_done(root: Path, job: Job, wall_s: float, argv: list[str]) -> None:
     )
 
 
-def _die_with_parent() -> None:
-    """In the child, before exec: on Linux, SIGKILL it when ariel-experiment dies (even by SIGKILL), so a killed
-    sweep leaves no job running that its resume would start a second time. Every job resumes from a kill."""
+def _child_setup() -> None:
+    """In the child, before exec: SIGINT back to its default (a sweep started in the background, `... &`, has it
+    ignored, and the time budget stops jobs with it); on Linux, SIGKILL it when ariel-experiment dies (even by
+    SIGKILL), so a killed sweep leaves no job running that its resume would start a second time. Every job
+    resumes from a kill."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -165,7 +168,7 @@ def run_local(
                         stderr=subprocess.STDOUT,
                         env=_env(threads),
                         start_new_session=True,
-                        preexec_fn=_die_with_parent,
+                        preexec_fn=_child_setup,
                     )
                     running[key] = (proc, time.time(), argv, fh)
             for key, (proc, start, argv, fh) in list(running.items()):
