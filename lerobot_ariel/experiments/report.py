@@ -113,16 +113,17 @@ def _online_table(exp: ExperimentSpec, runs: dict) -> list[str]:
     for m in exp.methods.values():
         for t in exp.targets:
             seeds = runs.get((m.name, t), {})
-            rs = list(seeds.values())
-            done = sum(r["done"] for r in rs)
+            rs = [r for r in seeds.values() if r["done"]]  # figures from finished runs only
+            partial = len(seeds) - len(rs)
+            done = f"{len(rs)}/{len(exp.seeds)}" + (f" (+{partial} unfinished)" if partial else "")
             if not rs:
-                lines.append(f"| {m.label} | {t} | 0/{len(exp.seeds)} | | | | | | | |")
+                lines.append(f"| {m.label} | {t} | {done} | | | | | | | |")
                 continue
             first = [r["evals"][0].get(key) if r["evals"] else None for r in rs]
             best = [max(e.get(key, 0.0) for e in r["evals"]) if r["evals"] else None for r in rs]
             walls = [r["wall_s"] / 60 for r in rs if r["wall_s"]]
             lines.append(
-                f"| {m.label} | {t} | {done}/{len(exp.seeds)} | {fmt(first)} | {fmt([_final(r, key) for r in rs])} | "
+                f"| {m.label} | {t} | {done} | {fmt(first)} | {fmt([_final(r, key) for r in rs])} | "
                 f"{fmt(best)} | {fmt([_final(r, other) for r in rs])} | {fmt([r['scheduled'] for r in rs], 1)} + "
                 f"{fmt([r['unscheduled'] for r in rs], 1)} | {fmt([r['trials'] for r in rs], 0)} | {fmt(walls, 1)} |"
             )
@@ -141,7 +142,7 @@ def _causes(exp: ExperimentSpec, runs: dict) -> list[str]:
             for r in runs.get((m.name, t), {}).values():
                 total += unscheduled_causes(r["history"])
         if total:
-            parts = ", ".join(f"{n} {what} after a {d} trial" for (what, d), n in total.most_common())
+            parts = "; ".join(f"{n} x the object {what} after a {d} trial" for (what, d), n in total.most_common())
             rows.append(f"- {m.label}: {parts}")
     if not rows:
         return []
