@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The README's main job on the embedded default (local data, the sim, CPU), end to end with the stock CLIs:
 #   1. collect a small multi-task prior dataset with the noisy, sometimes-wrong scripted policy (reset-free),
-#   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe, shortened),
+#   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe's 3,000 steps at a quarter
+#      of its batch: in the time 1,000 full batches take, this learns a reset skill the online phase can use,
+#      benchmarks/RESULTS.md "quickstart"),
 #   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings; the
 #      training trials act with the mean action, --explore=false: with this short offline phase the sampled
 #      actions succeed too rarely for CEM to refit, benchmarks/RESULTS.md "quickstart"),
@@ -15,7 +17,8 @@ export HF_HUB_OFFLINE=1
 
 OUT=${QUICK_OUT:-outputs/quickstart}
 TRAJ=${QUICK_TRAJECTORIES:-150}     # per training task (16 tasks x 30 steps each): the README's state recipe
-STEPS=${QUICK_TRAIN_STEPS:-1000}    # lerobot-train steps at batch 1024 (the recipe's 3,000: 10-20 min on 2 cores)
+STEPS=${QUICK_TRAIN_STEPS:-3000}    # lerobot-train steps (the recipe's 3,000)
+BATCH=${QUICK_BATCH:-256}           # ... at this batch (the recipe's 1,024: 15-20 min on 2 cores)
 TRIALS=${QUICK_TRIALS:-300}         # online trials of 40 steps
 EPISODES=${QUICK_EVAL_EPISODES:-50} # evaluation episodes per direction, before and after
 TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
@@ -28,9 +31,9 @@ echo "== 1/3 prior data: ariel-collect ($TRAJ trajectories per task)"
   --trajectories_per_task="$TRAJ" --with_images=false --align_yaw=false --next_observations=true --noise=0.1 \
   --wrong_place_prob=0.5 --workers=2 | tail -n 3
 
-echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps)"
+echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps at batch $BATCH)"
 .venv/bin/lerobot-train --config_path=configs/recipes/offline_state_cpu.json --dataset.repo_id=local/quickstart_prior \
-  --dataset.root="$OUT/prior" --output_dir="$OUT/offline" --steps="$STEPS" --save_freq="$STEPS" --log_freq=250 \
+  --dataset.root="$OUT/prior" --output_dir="$OUT/offline" --steps="$STEPS" --batch_size="$BATCH" --save_freq="$STEPS" --log_freq=250 \
   > "$OUT/train.log" 2>&1 || { tail -n 20 "$OUT/train.log"; exit 1; }
 echo "trained: $OUT/offline/checkpoints/last/pretrained_model (log: $OUT/train.log)"
 

@@ -250,7 +250,7 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
             # the segment's own seeds: an external reset here reseeds the scene and the scripted policy
             env_seed, policy_seed = _segment_seeds(seed, segment if index == first else segment + 1)
             done = "direction done" if counts[direction] >= cfg.trajectories_per_task else None
-            obs, reason = rule.start_trial(world, index, other_direction(direction) if done else direction,
+            obs, reason, _ = rule.start_trial(world, index, other_direction(direction) if done else direction,
                                            seed=env_seed, reason="resume" if index == first else done)  # fmt: skip
             if reason:
                 segment += index != first

@@ -148,21 +148,28 @@ class ResetFreeRule:
     def is_scheduled(self, trial: int) -> bool:
         return trial % self.external_reset_every == 0
 
-    def reset_reason(self, world: TrialEnv, trial: int) -> str | None:
+    def reset_reason(self, world: TrialEnv, trial: int) -> tuple[str | None, str | None]:
+        """(why trial ``trial`` starts with an external reset, or None; what the scene needed, or None).
+
+        A scheduled reset does not ask the scene: a person resets it anyway."""
         if self.is_scheduled(trial):
-            return SCHEDULED
-        return UNSCHEDULED if world.needs_external_reset() else None
+            return SCHEDULED, None
+        cause = world.needs_external_reset()
+        return (UNSCHEDULED if cause else None), cause
 
     def start_trial(
         self, world: TrialEnv, trial: int, direction: str, seed: int | None = None, reason: str | None = None
-    ) -> tuple[dict[str, Any], str | None]:
-        """Set ``world`` up for trial number ``trial`` in ``direction``: (observation, why it was reset or None).
+    ) -> tuple[dict[str, Any], str | None, str | None]:
+        """Set ``world`` up for trial number ``trial`` in ``direction``: (observation, why it was reset or None,
+        what the scene needed or None).
 
         ``reason`` forces an external reset (a caller's own cause); ``seed`` seeds it if one happens."""
-        reason = reason or self.reset_reason(world, trial)
+        cause = None
+        if not reason:
+            reason, cause = self.reset_reason(world, trial)
         world.set_direction(direction)
         obs = world.external_reset(seed=seed) if reason else world.arm_reset()
-        return obs, reason
+        return obs, reason, cause
 
     @staticmethod
     def next_direction(direction: str, success: bool) -> str:

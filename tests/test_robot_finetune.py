@@ -57,13 +57,14 @@ def test_a_persons_label_becomes_the_last_steps_reward_and_resets_are_asked_for(
 
     arm, env, prompts = _labelled_env(["maybe", "y", "n"])  # an unclear answer is asked again
     rule = ResetFreeRule(external_reset_every=2)
-    obs, reason = rule.start_trial(env, 0, "forward")
-    assert reason == "scheduled" and len(prompts) == 1 and "put the duck in the box" in prompts[0]
+    obs, reason, cause = rule.start_trial(env, 0, "forward")
+    assert reason == "scheduled" and cause is None and len(prompts) == 1 and "put the duck in the box" in prompts[0]
     frames, _, success = rollout(env, lambda o: np.full(7, 0.3), obs, 5, ["observation.state"])
     assert success and frames["next.reward"][:, 0].tolist() == [0, 0, 0, 0, 1]
     assert all(set(a) == set(ROBOT_ACTION_NAMES) for a in arm.sent) and len(arm.sent) == 5
-    obs, reason = rule.start_trial(env, 1, "backward")
-    assert reason is None and arm.neutral_moves == 2 and len(prompts) == 1  # arm only: no person needed
+    obs, reason, cause = rule.start_trial(env, 1, "backward")
+    assert reason is None and cause is None  # arm only: no person needed
+    assert arm.neutral_moves == 2 and len(prompts) == 1
     frames, _, success = rollout(env, lambda o: np.zeros(7), obs, 3, ["observation.state"])
     assert not success and not frames["next.reward"].any()
     env.close()

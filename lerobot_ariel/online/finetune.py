@@ -167,8 +167,7 @@ class Finetuner:
     def run_trial(self) -> dict:
         cfg, st = self.cfg, self.state
         d = st.direction
-        cause = None if self.rule.is_scheduled(st.trial) else self.env.needs_external_reset()  # what a person fixes
-        obs, reason = self.rule.start_trial(self.env, st.trial, d)  # line 4
+        obs, reason, cause = self.rule.start_trial(self.env, st.trial, d)  # line 4; cause: what a person fixes
         z = self.cem[d].sample(self.rng)  # line 5
         with self.actors.acting():  # line 6
             frames, _, success = rollout(self.env, self._actor(z, cfg.explore, self._controller(d)), obs,

@@ -63,7 +63,7 @@ def demo(args: DemoConfig) -> int:
     outcomes = []
     direction = task.direction
     for trial in tqdm(range(args.trials), desc="trials", unit="trial"):
-        _, reason = rule.start_trial(world, trial, direction, seed=args.seed if trial == 0 else None)
+        _, reason, _ = rule.start_trial(world, trial, direction, seed=args.seed if trial == 0 else None)
         if reason and trial > 0:
             tqdm.write(f"external reset before trial {trial}: {reason}")
         policy.reset()
