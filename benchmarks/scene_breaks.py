@@ -51,7 +51,7 @@ def run_variant(name: str, args) -> dict:
         cfg = FinetuneConfig.build(
             args.policy, args.task, Path(tmp) / "run", prior_root=args.prior, total_trials=args.trials,
             external_reset_every=args.external_reset_every, updates_per_trajectory=0, eval_episodes=0,
-            seed=args.seed, explore=False,
+            seed=args.seed, explore=args.explore,
         )  # fmt: skip
         ft = Finetuner(cfg, env=SimTrialEnv(args.task, obs_type="state", seed=args.seed, scene_settings=VARIANTS[name]))
         start = time.time()
@@ -78,13 +78,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--trials", type=int, default=200)
     ap.add_argument("--external_reset_every", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--explore", type=int, default=1, help="1: sample actions (ariel-finetune's default), 0: the mean")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma list of {', '.join(VARIANTS)}")
     args = ap.parse_args(argv)
     names = args.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]
     if unknown:
         raise SystemExit(f"unknown variant(s) {unknown}: choose from {', '.join(VARIANTS)}")
-    print(f"| scene ({args.task}, {args.trials} trials, seed {args.seed}) | unscheduled resets | causes | "
+    acting = "sampled actions" if args.explore else "mean actions"
+    print(f"| scene ({args.task}, {args.trials} trials, {acting}, seed {args.seed}) | unscheduled resets | causes | "
           "forward successes | backward successes | seconds |")  # fmt: skip
     print("|---|---:|---|---|---|---:|")
     for name in names:

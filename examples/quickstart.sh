@@ -2,7 +2,7 @@
 # The README's main job on the embedded default (local data, the sim, CPU), end to end with the stock CLIs:
 #   1. collect a small multi-task prior dataset with the noisy, sometimes-wrong scripted policy (reset-free),
 #   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe's 3,000 steps at a quarter
-#      of its batch: in the time 1,000 full batches take, this learns a reset skill the online phase can use,
+#      of its batch: about the time 1,000 full batches take, and a reset skill the online phase can use,
 #      benchmarks/RESULTS.md "quickstart"),
 #   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings; the
 #      training trials act with the mean action, --explore=false: with this short offline phase the sampled
@@ -21,7 +21,7 @@ STEPS=${QUICK_TRAIN_STEPS:-3000}    # lerobot-train steps (the recipe's 3,000)
 BATCH=${QUICK_BATCH:-256}           # ... at this batch (the recipe's 1,024: 15-20 min on 2 cores)
 TRIALS=${QUICK_TRIALS:-300}         # online trials of 40 steps
 EPISODES=${QUICK_EVAL_EPISODES:-50} # evaluation episodes per direction, before and after
-TARGET=${QUICK_TARGET:-duck_in_box} # a held-out pair: the duck was never put in the box in the prior data
+TARGET=${QUICK_TARGET:-lego_in_pot} # a held-out pair: the lego brick was never put in the pot in the prior data
 rm -rf "$OUT"
 mkdir -p "$OUT"
 start=$(date +%s)
