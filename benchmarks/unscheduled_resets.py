@@ -40,7 +40,6 @@ def _frames(run: Path):
 def breaking_trials(run: Path) -> list[dict]:
     """One row per unscheduled reset: the trial before it, where the object ended, what the arm did."""
     scene, robot = SceneSettings(), RobotSettings()
-    seconds_per_action = scene.physics.timestep * scene.physics.substeps_per_action
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
     history = {r["trial"]: r for r in rows if r.get("kind") == "train"}
     frames = _frames(run)
@@ -55,11 +54,16 @@ def breaking_trials(run: Path) -> list[dict]:
         state = np.stack(ep["observation.state"].to_numpy())
         obj, ee = env[-1, :3], state[-1, 6:9]
         lifted = float(env[:, 2].max() - scene.table_z) > 0.06
-        # speeds per action, while the object is still above the table (a fall off its edge is not a throw)
+        # speeds per action (an action that opens or closes the gripper simulates its extra substeps), while
+        # the object is still above the table (a fall off its edge is not a throw)
+        toggled = np.diff(state[:, 15]) != 0
+        substeps = scene.physics.substeps_per_action + toggled * robot.gripper_toggle_substeps
+        seconds = substeps * scene.physics.timestep
         on = env[:-1, 2] > scene.table_z - 0.02
-        obj_step = np.linalg.norm(np.diff(env[:, :3], axis=0), axis=1)[on]
-        ee_step = np.linalg.norm(np.diff(state[:, 6:9], axis=0), axis=1)
-        flung = len(obj_step) > 0 and obj_step.max() > max(1.5 * ee_step.max(), robot.xyz_action_scale)
+        obj_speed = (np.linalg.norm(np.diff(env[:, :3], axis=0), axis=1) / seconds)[on]
+        ee_speed = np.linalg.norm(np.diff(state[:, 6:9], axis=0), axis=1) / seconds
+        top = robot.xyz_action_scale / (scene.physics.timestep * scene.physics.substeps_per_action)
+        flung = len(obj_speed) > 0 and obj_speed.max() > max(1.5 * ee_speed.max(), top)
         side = []
         lo, hi = np.subtract(robot.workspace_low[:2], 0.02), np.add(robot.workspace_high[:2], 0.02)
         for axis, name in ((0, "x"), (1, "y")):
@@ -73,7 +77,7 @@ def breaking_trials(run: Path) -> list[dict]:
             "cause": "off the table" if "fell off" in r["reset_cause"] else "out of reach",
             "side": "+".join(side) or "within reach, below the table",
             "how": "flung" if flung else ("carried" if lifted else "pushed"),
-            "object_speed": float(obj_step.max()) / seconds_per_action if len(obj_step) else 0.0, "obj": obj, "ee": ee,
+            "object_speed": float(obj_speed.max()) if len(obj_speed) else 0.0, "obj": obj, "ee": ee,
             "gripper_to_object": float(np.linalg.norm(obj - ee)),
             "after_a_reset": bool(before.get("external_reset")),
         })  # fmt: skip
