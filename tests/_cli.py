@@ -1,14 +1,72 @@
 """Running the installed console scripts as a user would, and making tiny datasets with them."""
 
+import multiprocessing
+import os
 import re
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 
 def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None, timeout: int = 900):
     exe = str(Path(sys.executable).with_name(name))
     return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=timeout, input=stdin, env=env)
+
+
+# Modules a warm process has imported before it forks: `import lerobot_ariel` alone (torch, LeRobot's configs)
+# is ~8 s of a 2-core machine's time, paid again by every cold command.
+_WARM_MODULES = [
+    "lerobot_ariel", "lerobot_ariel.scripts.collect", "lerobot_ariel.scripts.demo", "lerobot_ariel.scripts.experiment",
+    "lerobot_ariel.scripts.finetune", "lerobot_ariel.scripts.scripted_eval", "lerobot_ariel.dataset_tools.cli",
+    "lerobot.scripts.lerobot_train", "lerobot.scripts.lerobot_eval",
+]  # fmt: skip
+
+
+def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | None) -> None:
+    """In the forked process: the console script's own wrapper, ``sys.exit(main())``, on these fds and argv."""
+    from importlib.metadata import entry_points
+
+    for fd, path, flags in ((1, out, os.O_WRONLY), (2, err, os.O_WRONLY), (0, stdin, os.O_RDONLY)):
+        if path is not None:
+            os.dup2(os.open(path, flags), fd)
+    if stdin is not None:
+        sys.stdin = open(0, closefd=False)  # multiprocessing gave the child os.devnull
+    sys.argv = [str(Path(sys.executable).with_name(name)), *argv]
+    (script,) = entry_points(group="console_scripts", name=name)
+    try:
+        code = script.load()()
+    except Exception:  # as the interpreter ends a process: sys.excepthook (ours prints one line), status 1
+        sys.excepthook(*sys.exc_info())
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(1)
+    sys.exit(code)
+
+
+def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600) -> subprocess.CompletedProcess:
+    """``run_cli`` for the many short runs of error tests: the command still runs in a process of its own (its
+    exit status, stdout, stderr, its own module state), forked from a server that has imported the package
+    once (multiprocessing's forkserver, which runs no torch op before forking, so the fork is safe). What
+    happens at import, warnings included, is not seen here: every command has cold runs in its other tests."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(_WARM_MODULES)
+    with tempfile.TemporaryDirectory(prefix="ariel-warm-") as tmp:
+        out, err = os.path.join(tmp, "out"), os.path.join(tmp, "err")
+        for path in (out, err):
+            open(path, "w").close()
+        stdin_path = None
+        if stdin is not None:
+            stdin_path = os.path.join(tmp, "in")
+            Path(stdin_path).write_text(stdin)
+        proc = ctx.Process(target=_warm_child, args=(name, [str(a) for a in args], out, err, stdin_path))
+        proc.start()
+        proc.join(timeout)
+        if proc.exitcode is None:
+            proc.kill()
+            proc.join()
+            raise subprocess.TimeoutExpired([name, *args], timeout)
+        return subprocess.CompletedProcess([name, *args], proc.exitcode, Path(out).read_text(), Path(err).read_text())
 
 
 def collect_tiny(

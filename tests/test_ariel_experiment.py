@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from _cli import run_cli
+from _cli import run_cli, run_cli_warm
 
 from lerobot_ariel.experiments.plan import available
 
@@ -143,7 +143,8 @@ def test_bad_input_is_one_line(tmp_path):
     bad2 = tmp_path / "bad2.yaml"
     bad2.write_text("name: x\ntargets: [duck_in_nowhere]\nseeds: [0]\nmethods: {m: {policy: prior}}\n")
     cases.append(([f"--experiment={bad2}"], "target 'duck_in_nowhere'"))
-    for args, msg in cases:
-        res = run_cli("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
+    for i, (args, msg) in enumerate(cases):
+        run = run_cli_warm if i else run_cli  # the first as a user runs it, the others forked warm
+        res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], (args, res.stderr)

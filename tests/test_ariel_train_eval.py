@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import assert_one_line_error, collect_tiny, run_cli, tree_state, without_torchcodec_noise
+from _cli import assert_one_line_error, collect_tiny, run_cli, run_cli_warm, tree_state, without_torchcodec_noise
 
 TASK = "put the duck in the bowl"
 TRAIN_FLAGS = [
@@ -44,11 +44,10 @@ def image_data(tmp_path_factory) -> Path:
     return root
 
 
-def _train(data: Path, out: Path, *flags, env: dict | None = None):
-    return run_cli(
-        "lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
-        f"--output_dir={out}", *flags, env=env,
-    )  # fmt: skip
+def _train(data: Path, out: Path, *flags, env: dict | None = None, warm: bool = False):
+    args = ("lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
+            f"--output_dir={out}", *flags)  # fmt: skip
+    return run_cli_warm(*args) if warm else run_cli(*args, env=env)
 
 
 def _eval(policy_dir: Path, out: Path, *flags):
@@ -230,7 +229,7 @@ def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
     for i, (data, flags, message) in enumerate(cases):
         out = tmp_path / f"out{i}"
         before = tree_state(data)
-        res = _train(data, out, "--batch_size=4", "--steps=2", *flags)
+        res = _train(data, out, "--batch_size=4", "--steps=2", *flags, warm=i > 0)  # the first as a user runs it
         parts = (message,) if isinstance(message, str) else message
         line = assert_one_line_error(res, "lerobot-train", parts[0])
         assert all(part in line for part in parts), (parts, line)

@@ -1,10 +1,12 @@
 """The console scripts, run for real as a user would."""
 
 import json
+import re
 import subprocess
 import sys
 
 import imageio.v3 as iio
+from _cli import run_cli_warm
 
 
 def _run(*args, cwd=None):
@@ -36,7 +38,7 @@ def test_ariel_demo_bad_input(tmp_path):
                          ("--external_reset_every=0", "--external_reset_every must be at least 1"),
                          ("--reset_every=3", "unrecognized arguments: --reset_every=3"),
                          ("--steps=many", "--steps: Couldn't parse 'many' into an int")]:  # fmt: skip
-        res = _run(_script("ariel-demo"), bad)
+        res = run_cli_warm("ariel-demo", bad)
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and lines == [f"ariel-demo: error: {message}"], res.stderr
 
@@ -75,3 +77,20 @@ def test_ariel_scripted_eval_lists_tasks():
     res = _run(_script("ariel-scripted-eval"), "--list=true")
     assert res.returncode == 0
     assert "duck_out_of_bowl" in res.stdout and "test" in res.stdout
+
+
+def test_a_warm_run_answers_as_a_cold_one(tmp_path):
+    """The error tests' forked runs (tests/_cli.py run_cli_warm) against the same commands as a user runs them:
+    a parse error, our one-line error from an exception (sys.excepthook), and a success that writes a file."""
+    from _cli import run_cli
+
+    out = tmp_path / "demo.gif"
+    for name, args in [("ariel-demo", ["--steps=many"]), ("ariel-demo", [f"--output={tmp_path / 'x.avi'}"]),
+                       ("ariel-experiment", ["--experiment=limited_resets", "--methods=[sac]", "--dry_run=true",
+                                             f"--output_dir={tmp_path / 'o'}"]),
+                       ("ariel-demo", ["--trials=1", "--steps=3", "--render_size=48", f"--output={out}"])]:  # fmt: skip
+        cold, warm = run_cli(name, *args), run_cli_warm(name, *args)
+        rates = re.compile(r"\d\d:\d\d|[\d.]+\w*/s")  # a progress bar's clock and speed
+        assert (warm.returncode, warm.stdout) == (cold.returncode, cold.stdout), args
+        assert rates.sub("#", warm.stderr) == rates.sub("#", cold.stderr), args
+    assert out.stat().st_size > 0 and cold.returncode == 0

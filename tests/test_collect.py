@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny
+from _cli import collect_tiny, run_cli_warm
 
 from lerobot_ariel.collect import CollectionConfig, PairLog, collect_pair
 from lerobot_ariel.task_table import read_task_table
@@ -170,7 +170,7 @@ def test_ariel_collect_bad_input_leaves_data_alone(tmp_path):
         (["--tasks=duck_in_bowl"], "--dataset.root is required"),
         ([f"--dataset={tmp_path / 'new'}"], "--dataset is a group of flags"),
     ]:
-        res = _cli(*args)
+        res = run_cli_warm("ariel-collect", *args)
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1, res.stderr
         assert lines[0].startswith("ariel-collect: error: ") and message in lines[0], lines[0]

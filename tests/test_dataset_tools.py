@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from _cli import collect_tiny, tree_state
+from _cli import collect_tiny, run_cli_warm, tree_state
 
 from lerobot_ariel.task_table import TASK_TABLE_FILE
 
@@ -17,6 +17,10 @@ from lerobot_ariel.task_table import TASK_TABLE_FILE
 def _tool(*args):
     exe = str(Path(sys.executable).with_name("ariel-dataset"))
     return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+
+
+def _tool_warm(*args):
+    return run_cli_warm("ariel-dataset", *args)
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +73,7 @@ def test_help_lists_commands_and_flags():
         ("merge", ["--dataset.roots", "--output.root", "--output.repo_id", "--drop_unshared"]),
         ("push", ["--dataset.root", "--dataset.repo_id", "--private", "--license", "--branch"]),
     ]:  # fmt: skip
-        res = _tool(command, "--help")
+        res = _tool_warm(command, "--help")
         assert res.returncode == 0 and res.stdout.startswith(f"usage: ariel-dataset {command} "), res.stdout[:200]
         for flag in flags:
             assert flag in res.stdout, (command, flag)
@@ -85,7 +89,7 @@ def test_bad_commands_and_flags_are_one_line(collected):
         (["export-video", f"--dataset.root={collected}", "--episode=one", "--output=e.gif"],
          "--episode: Couldn't parse 'one' into an int"),
     ]:  # fmt: skip
-        res = _tool(*args)
+        res = _tool_warm(*args)
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1, res.stderr
         assert lines[0].startswith("ariel-dataset: error: ") and message in lines[0], lines[0]
@@ -96,13 +100,13 @@ def _last_line(res):
 
 
 def test_validate_errors_are_one_clear_line(collected, tmp_path):
-    res = _tool("validate", f"--dataset.root={tmp_path / 'nothing'}")
+    res = _tool_warm("validate", f"--dataset.root={tmp_path / 'nothing'}")
     assert res.returncode == 2 and "is not a LeRobotDataset" in _last_line(res)
 
     # registry tasks need no side file (lerobot-edit-dataset drops it): their rows come from the registry
     no_table = _copy(collected, tmp_path / "no_table")
     (no_table / TASK_TABLE_FILE).unlink()
-    assert _tool("validate", f"--dataset.root={no_table}").returncode == 0
+    assert _tool_warm("validate", f"--dataset.root={no_table}").returncode == 0
     assert not (no_table / TASK_TABLE_FILE).exists()  # validation reads only
 
     # a task in neither the side file nor the registry: one line naming it and the file to restore
@@ -113,7 +117,7 @@ def test_validate_errors_are_one_clear_line(collected, tmp_path):
     tasks = pd.read_parquet(partial / "meta" / "tasks.parquet")
     tasks.index = ["wipe the table" if t == "take the cube out of the box" else t for t in tasks.index]
     tasks.to_parquet(partial / "meta" / "tasks.parquet")
-    res = _tool("validate", f"--dataset.root={partial}")
+    res = _tool_warm("validate", f"--dataset.root={partial}")
     assert res.returncode == 2 and "wipe the table" in _last_line(res) and "ariel_tasks.json" in _last_line(res)
     # validation reads only: the files it was given are as they were
     assert json.loads((partial / TASK_TABLE_FILE).read_text()) == table
@@ -122,7 +126,7 @@ def test_validate_errors_are_one_clear_line(collected, tmp_path):
     no_data = _copy(collected, tmp_path / "no_data")
     shutil.rmtree(no_data / "data")
     before = tree_state(no_data)
-    res = _tool("validate", f"--dataset.root={no_data}")
+    res = _tool_warm("validate", f"--dataset.root={no_data}")
     assert res.returncode == 2 and "has no data/ folder (its frames)" in _last_line(res)
     assert "Cannot reach" not in res.stderr and "huggingface.co" not in res.stderr
     assert tree_state(no_data) == before

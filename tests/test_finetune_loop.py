@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from _cli import collect_tiny, run_cli
+from _cli import collect_tiny, run_cli, run_cli_warm
 from _finetune import ScheduledEnv, finetune_config, ft_args
 
 from lerobot_ariel.online.cem import CEMSettings
@@ -217,18 +217,18 @@ def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     assert res.returncode != 0 and "--policy.path" in res.stderr
     bad_task = [a if not a.startswith("--env.task") else "--env.task=duck_out_of_box" for a in
                 ft_args(policy_dir, prior, tmp_path / "b")]  # fmt: skip
-    res = run_cli("ariel-finetune", *bad_task, "--total_trials=1")
+    res = run_cli_warm("ariel-finetune", *bad_task, "--total_trials=1")
     assert res.returncode != 0 and "backward task" in res.stderr and "duck_in_box" in res.stderr
     (tmp_path / "c" / "online_data_pending").mkdir(parents=True)
     (tmp_path / "c" / "online_data_pending" / "00000000.npz").write_bytes(b"someone's")
-    res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "c"), "--resume=true")
+    res = run_cli_warm("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "c"), "--resume=true")
     assert res.returncode != 0 and "not a run this can resume" in res.stderr
     assert (tmp_path / "c" / "online_data_pending" / "00000000.npz").read_bytes() == b"someone's"
-    res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
+    res = run_cli_warm("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "d"), "--prior_fraction=2")
     assert res.returncode != 0 and "prior_fraction must be in [0, 1]" in res.stderr
-    res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "e"), "--explore_std_scale=1.5")
+    res = run_cli_warm("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "e"), "--explore_std_scale=1.5")
     assert res.returncode != 0 and "explore_std_scale" in res.stderr  # removed: it did not help (RESULTS.md)
-    res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "g"), "--actor_anchor=-0.5")
+    res = run_cli_warm("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "g"), "--actor_anchor=-0.5")
     assert res.returncode != 0 and "actor_anchor must be >= 0" in res.stderr
-    res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "h"), "--actor_ema=1")
+    res = run_cli_warm("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "h"), "--actor_ema=1")
     assert res.returncode != 0 and "actor_ema must be in [0, 1)" in res.stderr

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import run_cli_warm
 
 
 def _tool(*args, stdin=None):
@@ -84,10 +85,10 @@ def test_label_errors(demos, tmp_path):
     res = _tool("label-rewards", *paths, f"--labels={labels}", "--directions={put the cup on the saucer: forward}")
     assert res.returncode == 2 and "no label for episode(s) [2]" in res.stderr
     labels.write_text("0 yes\n1 no\n2 yes\n")
-    res = _tool("label-rewards", *paths, f"--labels={labels}")
+    res = run_cli_warm("ariel-dataset", "label-rewards", *paths, f"--labels={labels}")
     assert res.returncode == 2 and "give their direction" in res.stderr
     labels.write_text("0 perhaps\n")
-    res = _tool("label-rewards", *paths, f"--labels={labels}")
+    res = run_cli_warm("ariel-dataset", "label-rewards", *paths, f"--labels={labels}")
     assert res.returncode == 2 and "is not one of 1/0/yes/no" in res.stderr
     for flags, message in [
         ((), "give one of --labels=FILE and --interactive=true"),
@@ -95,6 +96,6 @@ def test_label_errors(demos, tmp_path):
         ((f"--labels={labels}", "--directions={put the cup on the saucer: sideways}"),
          "--directions: 'put the cup on the saucer' must be forward or backward, not 'sideways'"),
     ]:  # fmt: skip
-        res = _tool("label-rewards", *paths, *flags)
+        res = run_cli_warm("ariel-dataset", "label-rewards", *paths, *flags)
         assert res.returncode == 2 and res.stderr.strip().splitlines() == [f"ariel-dataset: error: {message}"]
     assert not (tmp_path / "o").exists()

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny
+from _cli import collect_tiny, run_cli_warm
 
 
 def _run(name, *args):
@@ -88,11 +88,11 @@ def test_merge_refuses_mismatches(prior, tmp_path):
     res = _run("ariel-dataset", "merge", f"--dataset.roots=[{prior},{other_fps}]", out, "--drop_unshared=true")
     assert res.returncode == 2 and "different fps [10, 24]" in res.stderr
     real = _demos(tmp_path / "real", robot_type="widowx")
-    res = _run("ariel-dataset", "merge", f"--dataset.roots=[{prior},{real}]", out, "--drop_unshared=true")
+    res = run_cli_warm("ariel-dataset", "merge", f"--dataset.roots=[{prior},{real}]", out, "--drop_unshared=true")
     assert res.returncode == 2 and "different robot types" in res.stderr
-    res = _run("ariel-dataset", "merge", out)
+    res = run_cli_warm("ariel-dataset", "merge", out)
     assert res.returncode == 2 and "--dataset.roots is required" in res.stderr
-    res = _run("ariel-dataset", "merge", f"--dataset.roots={prior}", out)  # not a list
+    res = run_cli_warm("ariel-dataset", "merge", f"--dataset.roots={prior}", out)  # not a list
     line = res.stderr.strip().splitlines()[-1]
     assert res.returncode == 2 and line.startswith("ariel-dataset: error: --dataset.roots"), line
     assert not (tmp_path / "o").exists()

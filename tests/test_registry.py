@@ -340,14 +340,15 @@ CLI_BAD_FILES = {
 
 @pytest.mark.parametrize("case", list(CLI_BAD_FILES))
 def test_bad_user_files_are_one_line_in_ariel_collect(tmp_path, case):
-    from _cli import run_cli
+    from _cli import run_cli, run_cli_warm
 
     text, parts = CLI_BAD_FILES[case]
     path = tmp_path / "my.yaml"
     if text is not None:
         path.write_text(text)
-    res = run_cli("ariel-collect", f"--dataset.root={tmp_path / 'd'}", f"--registry={path}", "--tasks=duck_in_bowl",
-                  "--trajectories_per_task=1", "--steps=5", "--with_images=false", "--workers=1")  # fmt: skip
+    run = run_cli if case == "unknown_object" else run_cli_warm  # one as a user runs it, the others forked warm
+    res = run("ariel-collect", f"--dataset.root={tmp_path / 'd'}", f"--registry={path}", "--tasks=duck_in_bowl",
+              "--trajectories_per_task=1", "--steps=5", "--with_images=false", "--workers=1")  # fmt: skip
     _last_line_error(res, "ariel-collect", str(path), *parts)
     assert res.returncode == 2 and not (tmp_path / "d").exists()
 
@@ -355,7 +356,7 @@ def test_bad_user_files_are_one_line_in_ariel_collect(tmp_path, case):
 # the same TaskError in both (raised while LeRobot parses --env.*): one case each, the others are in ariel-collect's
 @pytest.mark.parametrize("case", ["unknown_object", "duplicate"])
 def test_bad_user_files_are_one_line_in_lerobot_eval_and_ariel_finetune(offline, tmp_path, case):
-    from _cli import run_cli
+    from _cli import run_cli, run_cli_warm
 
     prior, policy_dir = offline
     text, parts = CLI_BAD_FILES[case]
@@ -368,7 +369,7 @@ def test_bad_user_files_are_one_line_in_lerobot_eval_and_ariel_finetune(offline,
                       "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={tmp_path / 'eval'}")  # fmt: skip
         _last_line_error(res, "lerobot-eval", str(path), *parts)
     else:
-        res = run_cli("ariel-finetune", f"--policy.path={policy_dir}", *common, f"--prior.root={prior}",
+        res = run_cli_warm("ariel-finetune", f"--policy.path={policy_dir}", *common, f"--prior.root={prior}",
                       f"--output_dir={tmp_path / 'ft'}", "--total_trials=1")  # fmt: skip
         _last_line_error(res, "ariel-finetune", str(path), *parts)
         assert not (tmp_path / "ft").exists()

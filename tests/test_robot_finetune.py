@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from _cli import assert_one_line_error, run_cli
+from _cli import assert_one_line_error, run_cli, run_cli_warm
 from _finetune import sigkill_at_trial
 
 from lerobot_ariel.dataset_schema import CAMERA, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
@@ -107,7 +107,7 @@ def test_bad_robot_and_reward_options_are_one_line_errors(offline_images, tmp_pa
             f"--output_dir={tmp_path / 'ft'}"]  # fmt: skip
     res = run_cli("ariel-finetune", *base, "--robot.type=widowx_sim", "--robot.image_size=64")
     assert_one_line_error(res, "ariel-finetune", "--robot.image_size=48")
-    res = run_cli("ariel-finetune", *base, "--robot.type=widowx", "--robot.port=/dev/null", "--reward.source=sim")
+    res = run_cli_warm("ariel-finetune", *base, "--robot.type=widowx", "--robot.port=/dev/null", "--reward.source=sim")
     assert_one_line_error(res, "ariel-finetune", "--reward.source=sim needs --robot.type=widowx_sim")
     assert not (tmp_path / "ft").exists()
 
@@ -157,7 +157,7 @@ def test_ariel_finetune_on_widowx_sim_is_killed_and_resumes_with_nothing_lost(of
 )  # fmt: skip
 def test_unknown_robot_options_fail_in_one_line_before_anything_is_written(offline_images, tmp_path, bad, message):
     prior, policy_dir = offline_images
-    res = run_cli("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft"), *bad)
+    res = run_cli_warm("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft"), *bad)
     assert_one_line_error(res, "ariel-finetune", message)
     assert not (tmp_path / "ft").exists()
 
@@ -177,7 +177,7 @@ def test_a_classifier_rewards_each_step_above_its_threshold():
 
 def test_a_classifier_reward_needs_its_checkpoint_in_one_line(offline_images, tmp_path):
     prior, policy_dir = offline_images
-    res = run_cli("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft"), "--reward.source=classifier")
+    res = run_cli_warm("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft"), "--reward.source=classifier")
     assert_one_line_error(res, "ariel-finetune", "--reward.source=classifier needs --reward.classifier_path")
 
 

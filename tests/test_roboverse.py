@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli import run_cli_warm
 
 
 def _traj(rng, n=5, task_idx=0, size=48):
@@ -34,6 +35,10 @@ def _save(path, trajs):
 def _tool(*args):
     exe = str(Path(sys.executable).with_name("ariel-dataset"))
     return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+
+
+def _tool_warm(*args):
+    return run_cli_warm("ariel-dataset", *args)
 
 
 def test_round_trip_keeps_images_actions_rewards(tmp_path):
@@ -79,7 +84,7 @@ def test_bad_files_give_one_line_and_write_nothing(tmp_path, mutate, message):
     mutate(t)
     src = _save(tmp_path / "bad.npy", [t])
     root = tmp_path / "out"
-    res = _tool("convert-roboverse", f"--input={src}", f"--dataset.root={root}", "--task_map=0=duck_in_bowl")
+    res = _tool_warm("convert-roboverse", f"--input={src}", f"--dataset.root={root}", "--task_map=0=duck_in_bowl")
     assert res.returncode == 2
     last = res.stderr.strip().splitlines()[-1]
     assert last.startswith("ariel-dataset: error:") and message in last, last
@@ -94,10 +99,10 @@ def test_empty_file_and_existing_output(tmp_path):
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "mine.txt").write_text("keep")
-    res = _tool("convert-roboverse", f"--input={good}", f"--dataset.root={existing}", "--task_map=0=duck_in_bowl")
+    res = _tool_warm("convert-roboverse", f"--input={good}", f"--dataset.root={existing}", "--task_map=0=duck_in_bowl")
     assert res.returncode == 2 and "already exists" in res.stderr
     assert (existing / "mine.txt").read_text() == "keep"
-    res = _tool("convert-roboverse", f"--input={good}", f"--dataset.root={tmp_path / 'o2'}", "--task_map=0=a cup")
+    res = _tool_warm("convert-roboverse", f"--input={good}", f"--dataset.root={tmp_path / 'o2'}", "--task_map=0=a cup")
     assert res.returncode == 2 and "append ':forward' or ':backward'" in res.stderr
 
 
