@@ -96,13 +96,17 @@ def _start(args):
     return subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
-@pytest.mark.parametrize("when", ["collect", "finetune"])
+@pytest.mark.parametrize("when", ["collect", "train", "finetune"])
 def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
+    """Killed while ariel-collect writes, while lerobot-train runs (from its output folder's first file to
+    its checkpoint), or while ariel-finetune writes trials: the same command finishes every job once."""
     root = tmp_path / "out"
     args = ["--experiment=limited_resets", *TOY, "--methods=[ariel]", f"--output_dir={root}"]
     proc, deadline = _start(args), time.time() + 600
     while time.time() < deadline and proc.poll() is None:
         if when == "collect" and list(root.glob("data/.prior-*.partial")):
+            break
+        if when == "train" and any(p.is_dir() and any(p.iterdir()) for p in root.glob("offline/*")):
             break
         if when == "finetune" and any((p / "online_data").exists() for p in root.glob("runs/*")):
             break
@@ -111,6 +115,8 @@ def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
     os.kill(proc.pid, signal.SIGKILL)  # the sweep itself; its running job dies with it
     proc.wait()
     proc.stderr.close()
+    if when == "train":  # the kill landed inside the training, not after it
+        assert not list(root.glob("jobs/offline__*.json")), list(root.glob("jobs/*"))
     res = run_cli("ariel-experiment", *args, timeout=900)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     [run] = root.glob("runs/ariel_duck_in_box_seed0-*")
@@ -148,3 +154,41 @@ def test_bad_input_is_one_line(tmp_path):
         res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], (args, res.stderr)
+
+
+def test_each_stage_goes_on_from_what_a_killed_job_left(tmp_path):
+    """What a killed job's folder holds decides its next command: a training with a checkpoint resumes from it
+    (`--resume=true`), one without starts again on an emptied folder; a collection with its dataset written
+    and no partial folder is done; a merge is redone whole."""
+    from lerobot_ariel.experiments.engines import command_for
+    from lerobot_ariel.experiments.plan import Job
+
+    out = tmp_path / "offline" / "p-1"
+    resume = [
+        "lerobot-train",
+        f"--config_path={out}/checkpoints/last/pretrained_model/train_config.json",
+        "--resume=true",
+    ]
+    train = Job("offline/p-1", "train", ["lerobot-train", f"--output_dir={out}"], resume_argv=resume)
+    (out / "logs").mkdir(parents=True)  # started, killed before its first checkpoint
+    assert command_for(tmp_path, train) == train.argv and not out.exists()
+    (out / "checkpoints" / "000002" / "pretrained_model").mkdir(parents=True)
+    (out / "checkpoints" / "000002" / "pretrained_model" / "train_config.json").write_text("{}")
+    (out / "checkpoints" / "last").symlink_to("000002")
+    assert command_for(tmp_path, train) == resume and out.exists()
+
+    data = tmp_path / "data" / "prior-1"
+    collect = Job("data/prior-1", "collect", ["ariel-collect", f"--dataset.root={data}"])
+    partial = data.with_name(".prior-1.partial")
+    partial.mkdir(parents=True)
+    assert command_for(tmp_path, collect) == collect.argv
+    (data / "meta").mkdir(parents=True)
+    (data / "meta" / "info.json").write_text("{}")
+    assert command_for(tmp_path, collect) == collect.argv  # the partial folder: killed while finishing
+    partial.rmdir()
+    assert command_for(tmp_path, collect) is None
+
+    merged = tmp_path / "data" / "merged-1"
+    (merged / "meta").mkdir(parents=True)
+    merge = Job("data/merged-1", "merge", ["ariel-dataset", "merge"])
+    assert command_for(tmp_path, merge) == merge.argv and not merged.exists()
