@@ -48,7 +48,8 @@ def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600)
     """``run_cli`` for the many short runs of error tests: the command still runs in a process of its own (its
     exit status, stdout, stderr, its own module state), forked from a server that has imported the package
     once (multiprocessing's forkserver, which runs no torch op before forking, so the fork is safe). What
-    happens at import, warnings included, is not seen here: every command has cold runs in its other tests."""
+    happens at import, warnings included, is not seen here: every command has cold runs in its other tests.
+    The server's environment is the test process's when it started: a test that changes it uses run_cli."""
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(_WARM_MODULES)
     with tempfile.TemporaryDirectory(prefix="ariel-warm-") as tmp:
