@@ -192,3 +192,20 @@ def test_each_stage_goes_on_from_what_a_killed_job_left(tmp_path):
     (merged / "meta").mkdir(parents=True)
     merge = Job("data/merged-1", "merge", ["ariel-dataset", "merge"])
     assert command_for(tmp_path, merge) == merge.argv and not merged.exists()
+
+
+def test_a_partial_sweeps_plots_say_what_is_missing_without_a_warning(tmp_path):
+    """A report written mid-sweep: one target evaluated, the other's run started but not yet evaluated."""
+    import warnings
+
+    from lerobot_ariel.experiments.plan import load_experiment
+    from lerobot_ariel.experiments.report import plot_experiment
+
+    exp = load_experiment("limited_resets")
+    evals = [{"trial": t, "interventions": t // 40, "forward_success": 0.3 + t / 1000} for t in (0, 50, 100)]
+    runs = {("ariel", exp.targets[0]): {0: {"evals": evals}}, ("ariel", exp.targets[1]): {0: {"evals": []}}}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = plot_experiment(exp, runs, tmp_path)
+    assert [p.name for p in paths] == ["limited_resets_trials.png", "limited_resets_interventions.png"]
+    assert all(p.stat().st_size > 5000 for p in paths)

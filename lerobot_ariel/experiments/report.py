@@ -200,7 +200,10 @@ def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
                 ax.fill_between(x, y - se, y + se, alpha=0.2)
             ax.set(title=t, xlabel=xlabel, ylabel=key.replace("_", " "), ylim=(-0.05, 1.05))
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8)
+            else:  # the sweep has not evaluated this target yet (a report of a partial sweep)
+                ax.text(0.5, 0.5, "no evaluation yet", ha="center", va="center", transform=ax.transAxes)
         fig.suptitle(exp.title)
         fig.tight_layout()
         path = out / f"{exp.name}_{'trials' if x_key == 'trial' else 'interventions'}.png"
