@@ -94,3 +94,10 @@ def test_a_warm_run_answers_as_a_cold_one(tmp_path):
         assert (warm.returncode, warm.stdout) == (cold.returncode, cold.stdout), args
         assert rates.sub("#", warm.stderr) == rates.sub("#", cold.stderr), args
     assert out.stat().st_size > 0 and cold.returncode == 0
+    # an exception raised inside LeRobot's parsing, printed by our sys.excepthook: the same last line (the cold
+    # run logs LeRobot's import-time lines before it, the warm server did that import once)
+    args = ["--policy.path=/nowhere", "--env.type=ariel_widowx", "--env.task=duck_in_nowhere",
+            f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
+    cold, warm = run_cli("lerobot-eval", *args), run_cli_warm("lerobot-eval", *args)
+    last = [r.stderr.strip().splitlines()[-1] for r in (cold, warm)]
+    assert cold.returncode == warm.returncode != 0 and last[0] == last[1] and "duck_in_nowhere" in last[0], last
