@@ -7,7 +7,9 @@ axes, full scale 350; channel 3 = the button bitmask). The keyboard gets its key
 
 from __future__ import annotations
 
+import os
 import struct
+import subprocess
 import sys
 import warnings
 from collections import deque
@@ -404,3 +406,20 @@ def test_draccus_parses_teleop_type():
     assert type(cfg.teleop) is ArielKeyboardConfig and cfg.teleop.speed == 0.3 and cfg.teleop.listener
     with pytest.raises(ValueError, match="dead_zone"):
         ArielSpaceMouseConfig(dead_zone=1.0)
+
+
+def test_registering_on_a_headless_machine_logs_nothing():
+    # Stock lerobot-train / lerobot-eval do not import LeRobot's keyboard modules; our plug-in does, and there
+    # they log pynput's multi-line "no display" notice at INFO, which every run would then print.
+    code = (
+        "import logging; logging.basicConfig(level=logging.INFO)  # as init_logging\n"
+        "import lerobot_policy_ariel\n"
+        "from lerobot.teleoperators.keyboard import teleop_keyboard\n"
+        "print('pynput keyboard:', teleop_keyboard.keyboard)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    if sys.platform.startswith("linux"):  # pynput found no display, so LeRobot did log its notice
+        assert "pynput keyboard: None" in res.stdout
+    assert "pynput" not in res.stderr, res.stderr
