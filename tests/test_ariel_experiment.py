@@ -44,7 +44,12 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert "Traceback" not in res.stderr and "Warning" not in res.stderr, res.stderr[-2000:]
     expect = {
         "limited_resets": ["ARIEL", "R3L", "Multi-task RL", "ARIEL + resets"],
-        "sample_efficiency": ["ARIEL (+ resets)", "Oracle (target data)", "AWAC from scratch"],
+        "sample_efficiency": [
+            "ARIEL (+ resets)",
+            "Oracle (target data)",
+            "Oracle (512 target trajectories per task)",
+            "AWAC from scratch",
+        ],
         "backward_controller": ["ARIEL"],
         "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
     }
@@ -66,6 +71,11 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert configs["awac_scratch_duck_in_box_seed0"]["from_scratch"] is True
     assert configs["ariel_resets_duck_in_box_seed0"]["external_reset_every"] == 1
     assert configs["ariel_demos_duck_in_box_seed0"]["demos"]["root"]
+    # oracle_512's data is the scale's oracle_data section over target_data: 3 trajectories per task, not 2
+    (big,) = root.glob("data/target_duck_in_box_oracle_data-*")
+    (small,) = root.glob("data/target_duck_in_box-*")
+    episodes = {d: json.loads((d / "meta" / "info.json").read_text())["total_episodes"] for d in (big, small)}
+    assert episodes == {big: 6, small: 4}, episodes
     # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
     assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1
 
@@ -149,6 +159,12 @@ def test_bad_input_is_one_line(tmp_path):
     bad2 = tmp_path / "bad2.yaml"
     bad2.write_text("name: x\ntargets: [duck_in_nowhere]\nseeds: [0]\nmethods: {m: {policy: prior}}\n")
     cases.append(([f"--experiment={bad2}"], "target 'duck_in_nowhere'"))
+    bad3 = tmp_path / "bad3.yaml"
+    bad3.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: target, data: bigger}}\n")
+    cases.append(([f"--experiment={bad3}"], "method 'm': data: 'bigger' is no section of scale 'cpu'"))
+    bad4 = tmp_path / "bad4.yaml"
+    bad4.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: target, data: {a: 1}}}\n")
+    cases.append(([f"--experiment={bad4}"], "method 'm': data names a section of the scale"))
     for i, (args, msg) in enumerate(cases):
         run = run_cli_warm if i else run_cli  # the first as a user runs it, the others forked warm
         res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")

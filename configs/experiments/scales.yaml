@@ -15,6 +15,8 @@ cpu:
     wrong_place_prob: 0.5
   target_data:            # ariel-collect on the target pair itself: the oracle's and target-data-only's data
     trajectories_per_task: 150
+  oracle_data:            # over target_data for the sample-efficiency oracle_512: the paper's oracle's count
+    trajectories_per_task: 512
   demos:                  # ariel-collect on the target pair: scripted "demos" until recorded ones exist
     trajectories_per_task: 40
     noise: 0.05
@@ -30,13 +32,15 @@ cpu:
     updates_per_trajectory: 10
     eval_every: 50
     eval_episodes: 20
-  generalization:
-    trials: [100, 200, 300]
+  generalization:         # trial 50: the offline networks with 50 trials of z search (updates start after warm-up)
+    trials: [50, 100, 200, 300]
     episodes: 20
 gpu:
   prior:
     trajectories_per_task: 512
   target_data:
+    trajectories_per_task: 512
+  oracle_data:            # the same as target_data here: oracle_512 shares the oracle's data and policy
     trajectories_per_task: 512
   demos:
     trajectories_per_task: 40
@@ -52,7 +56,7 @@ gpu:
     eval_every: 40
     eval_episodes: 20
     device: cuda
-  generalization:
+  generalization:         # trial 100: the offline networks with 100 trials of z search (warm-up)
     trials: [100, 360, 600]
     episodes: 20
 toy:
@@ -69,6 +73,8 @@ toy:
     with_images: false
     next_observations: true
     workers: 1
+  oracle_data:
+    trajectories_per_task: 3
   demos:
     trajectories_per_task: 2
     steps: 6

@@ -24,6 +24,7 @@ from ..tasks import TaskError, load_registry
 POLICIES = ("prior", "target", "prior_demos", "demos", "scratch")
 KINDS = ("online", "generalization", "backward")
 SCALES_FILE = "scales.yaml"
+STAGES = ("prior", "target_data", "demos", "train", "finetune", "generalization")  # a scale's own sections
 
 
 class ExperimentError(ArielError):
@@ -36,6 +37,10 @@ class MethodSpec:
     label: str
     policy: str  # which offline policy (POLICIES) and hence which data the online phase starts from
     finetune: dict = field(default_factory=dict)  # ariel-finetune flags over the scale's
+    # a section of the scale (scales.yaml) whose ariel-collect flags go over the scale's own for the data this
+    # method's policy is trained on (the target's data or the demos; the prior data for prior and scratch), so
+    # each scale sizes it: e.g. a larger oracle dataset
+    data: str = ""
 
 
 @dataclass
@@ -108,10 +113,16 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
     for name, m in (data["methods"] or {}).items():
         if not isinstance(m, dict) or m.get("policy") not in POLICIES:
             raise ExperimentError(f"{where}: method {name!r} needs policy: one of {', '.join(POLICIES)}")
-        unknown = [k for k in m if k not in ("label", "policy", "finetune")]
+        unknown = [k for k in m if k not in ("label", "policy", "finetune", "data")]
         if unknown:
             raise ExperimentError(f"{where}: method {name!r} has unknown field {unknown[0]!r}")
-        methods[name] = MethodSpec(name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}))
+        if not isinstance(m.get("finetune") or {}, dict):
+            raise ExperimentError(f"{where}: method {name!r}: finetune must be a mapping of flags to values")
+        if not isinstance(m.get("data", ""), str):
+            raise ExperimentError(f"{where}: method {name!r}: data names a section of the scale (scales.yaml)")
+        methods[name] = MethodSpec(
+            name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}), m.get("data", "")
+        )
     if not methods:
         raise ExperimentError(f"{where}: no methods")
     objects = list(data.get("objects") or [])
@@ -139,7 +150,7 @@ def load_scale(scale: str, path: str | Path | None = None) -> dict:
     if scale not in scales:
         raise ExperimentError(f"no scale {scale!r} in {path}: give one of {', '.join(scales)}")
     out = {k: dict(v or {}) for k, v in scales[scale].items()}
-    for stage in ("prior", "target_data", "demos", "train", "finetune", "generalization"):
+    for stage in STAGES:
         out.setdefault(stage, {})
     return out
 
@@ -197,14 +208,6 @@ class Planner:
 
     def prior_data(self) -> Job:
         return self.collect("prior", self.scale["prior"])
-
-    def target_data(self, target: str) -> Job:
-        settings = {**self._collect_base(), **self.scale["target_data"]}
-        return self.collect(f"target_{target}", settings, tasks=target)
-
-    def demos(self, target: str) -> Job:
-        settings = {**self._collect_base(), **self.scale["demos"]}
-        return self.collect(f"demos_{target}", settings, tasks=target)
 
     def _collect_base(self) -> dict:
         """The prior data's observation settings (state or images), so every dataset fits one policy."""
@@ -265,25 +268,50 @@ class Planner:
             )
         )
 
-    def offline_policy(self, kind: str, target: str, targets: list[str]) -> tuple[Job, Job | None, Job | None]:
-        """(the offline policy's job, the data replayed online or None, the demos or None)."""
+    def offline_policy(
+        self, kind: str, target: str, targets: list[str], data: str = ""
+    ) -> tuple[Job, Job | None, Job | None]:
+        """(the offline policy's job, the data replayed online or None, the demos or None); ``data`` names the scale's
+        section whose collection settings go over the scale's own (MethodSpec.data), and joins the jobs' names."""
+        over = self._data_section(data) if data else {}
+
+        def settings(base: dict) -> tuple[dict, str]:
+            # a section that changes nothing at this scale shares the plain jobs
+            changed = {**base, **over} != base
+            return {**base, **over}, (f"_{data}" if changed else "")
+
         if kind in ("prior", "scratch"):
             # one policy for every target of the experiment: each target's two task strings reserved
             extra = [self.registry.get(n).description for t in targets for n in (t, self.registry.get(t).reverse)]
-            policy = self.train("prior", self.prior_data(), extra)
-            return policy, (None if kind == "scratch" else self.jobs[policy.deps[0]]), None
+            flags, tag = settings(self.scale["prior"])
+            prior = self.collect(f"prior{tag}", flags)
+            policy = self.train(f"prior{tag}", prior, extra)
+            return policy, (None if kind == "scratch" else prior), None
         if kind == "target":
-            data = self.target_data(target)
-            return self.train(f"target_{target}", data), data, None
-        demos = self.demos(target)
+            flags, tag = settings({**self._collect_base(), **self.scale["target_data"]})
+            collected = self.collect(f"target_{target}{tag}", flags, tasks=target)
+            return self.train(f"target_{target}{tag}", collected), collected, None
+        flags, tag = settings({**self._collect_base(), **self.scale["demos"]})
+        demos = self.collect(f"demos_{target}{tag}", flags, tasks=target)
         if kind == "demos":
-            return self.train(f"demos_{target}", demos), demos, demos
-        data = self.merged(f"prior_demos_{target}", [self.prior_data(), demos])
-        return self.train(f"prior_demos_{target}", data), data, demos
+            return self.train(f"demos_{target}{tag}", demos), demos, demos
+        merged = self.merged(f"prior_demos_{target}{tag}", [self.prior_data(), demos])
+        return self.train(f"prior_demos_{target}{tag}", merged), merged, demos
+
+    def _data_section(self, section: str) -> dict:
+        if not isinstance(self.scale.get(section), dict) or section in STAGES:
+            raise ExperimentError(
+                f"data: {section!r} is no section of scale {self.scale_name!r}: add it to the scales file, with "
+                "the ariel-collect flags to change"
+            )
+        return self.scale[section]
 
     # ---- online --------------------------------------------------------------------------------
     def finetune(self, exp: ExperimentSpec, method: MethodSpec, target: str, seed: int) -> Job:
-        policy, data, demos = self.offline_policy(method.policy, target, exp.targets)
+        try:
+            policy, data, demos = self.offline_policy(method.policy, target, exp.targets, method.data)
+        except ExperimentError as e:
+            raise ExperimentError(f"experiment {exp.name!r}, method {method.name!r}: {e}") from None
         settings = {**self.scale["finetune"], **method.finetune, "seed": seed}
         use_demos = bool(settings.pop("demos", False))
         # every run keeps a checkpoint at the generalization trials (runs are shared between experiments; a
