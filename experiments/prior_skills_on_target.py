@@ -35,8 +35,12 @@ def main():
         default="all",
         help="which prior task vectors to run (by the direction of their prior task)",
     )
-    ap.add_argument("--seed", type=int, default=123, help="the mixture rows' z draws")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="the run's --seed: its evaluation layouts are used; also the mixture rows' z draws")
     ap.add_argument("--trajectory_length", type=int, default=40, help="steps per episode (ariel-finetune's M)")
+    ap.add_argument("--registry", type=Path, default=None,
+                    help="a task registry file with the user's own tasks beside the bundled ones (as --env.registry)")
+    ap.add_argument("--json", type=Path, default=None, help="also write the rows here (task vector -> success)")
     args = ap.parse_args()
     import datasets
     import numpy as np
@@ -44,7 +48,7 @@ def main():
     import lerobot_ariel  # noqa: F401
     from lerobot_ariel.online.config import FinetuneConfig
     from lerobot_ariel.online.finetune import Finetuner
-    from lerobot_ariel.practice import evaluate
+    from lerobot_ariel.practice import evaluate, evaluation_layouts
 
     datasets.disable_progress_bars()
     directions = tuple(d.strip() for d in args.directions.split(",") if d.strip())
@@ -52,7 +56,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         cfg = FinetuneConfig.build(args.policy, args.task, Path(tmp) / "eval", prior_root=args.prior,
                                    eval_episodes=args.episodes, trajectory_length=args.trajectory_length,
-                                   seed=args.seed)  # fmt: skip
+                                   seed=args.seed, env={"registry": args.registry and str(args.registry)})  # fmt: skip
         ft = Finetuner(cfg)
         ft.policy.eval()
 
@@ -60,7 +64,7 @@ def main():
             """Every episode of both directions with the task vector ``z``, mean action (the same layouts)."""
             with ft.actors.acting():
                 result = evaluate(ft.eval_env, lambda d: (lambda obs: ft.act(obs, z, explore=False)), args.episodes,
-                                  cfg.trajectory_length, directions)  # fmt: skip
+                                  cfg.trajectory_length, directions, evaluation_layouts(args.seed))  # fmt: skip
             return {d: result[f"{d}_success"] for d in directions}
 
         initial = ft.evaluate(directions)  # z drawn per episode from the initial mixtures, as the run evaluates
@@ -86,6 +90,15 @@ def main():
     for d in directions if len(rows) > 1 else ():
         best = max(rows[1:], key=lambda r: r[1][d])
         print(f"best prior task vector, {d}: {best[0]} ({best[1][d]:.2f})")
+    if args.json is not None:
+        import json
+
+        best = {d: max(rows[1:], key=lambda r: r[1][d]) for d in directions} if len(rows) > 1 else {}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "task": args.task, "episodes": args.episodes, "rows": [{"vector": n, **r} for n, r in rows],
+            "best": {d: {"vector": b[0], "success": b[1][d]} for d, b in best.items()},
+        }, indent=2))  # fmt: skip
 
 
 if __name__ == "__main__":

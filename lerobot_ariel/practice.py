@@ -203,6 +203,12 @@ def rollout(
     return frames, obs, success
 
 
+def evaluation_layouts(seed: int) -> int:
+    """The first layout seed of a run's episodic evaluations: each run seed has its own layouts (seed 0 keeps
+    10,000, +1, ...), so results over seeds average over layouts too, not only over training noise."""
+    return 10_000 + 1_000 * int(seed)
+
+
 def evaluate(
     world: TrialEnv,
     controller: Callable[[str], Action],

@@ -31,8 +31,15 @@ class TransitionStore:
     tasks: list[str]
     _per_task: list[np.ndarray] = field(init=False, repr=False)
 
+    mc_return: np.ndarray | None = None  # (N,) float32 once ``with_returns`` is called (Cal-QL's floor)
+
     def __post_init__(self):
         self._per_task = [np.flatnonzero((self.task_index == i) & self.has_next) for i in range(len(self.tasks))]
+
+    def with_returns(self, gamma: float, horizon: int) -> TransitionStore:
+        """Compute each frame's Monte-Carlo return (``returns_to_go``); ``gather`` then includes it."""
+        self.mc_return = returns_to_go(self.reward, self.has_next, gamma, horizon)
+        return self
 
     def __len__(self) -> int:
         return len(self.reward)
@@ -59,6 +66,8 @@ class TransitionStore:
         batch[REWARD] = self.reward[idx]
         batch[DONE] = self.done[idx]
         batch["task_index"] = self.task_index[idx]
+        if self.mc_return is not None:
+            batch["mc_return"] = self.mc_return[idx]
         return batch
 
     def sample(self, batch_size: int, rng: np.random.Generator, tasks: list[str] | None = None) -> dict:
@@ -77,6 +86,23 @@ class TransitionStore:
             pool = self.task_indices(int(t))
             idx.append(pool[rng.integers(0, len(pool), per_task)])
         return self.gather(np.concatenate(idx))
+
+
+def returns_to_go(reward: np.ndarray, has_next: np.ndarray, gamma: float, horizon: int) -> np.ndarray:
+    """Each frame's discounted sum of its own and the next ``horizon - 1`` rewards, stopped at the end of its
+    episode (``has_next[i]``: frame i + 1 is the same episode's): the same Monte-Carlo return as the ariel
+    policy computes from lerobot-train's reward delta indices."""
+    reward = np.asarray(reward, np.float64).reshape(-1)
+    has_next = np.asarray(has_next, bool).reshape(-1)
+    n = len(reward)
+    out = np.zeros(n)
+    alive = np.ones(n, bool)  # frame t + k still belongs to t's episode
+    for k in range(horizon):
+        idx = np.arange(n) + k
+        ok = alive & (idx < n)
+        out[ok] += gamma**k * reward[idx[ok]]
+        alive = ok & has_next[np.minimum(idx, n - 1)]
+    return out.astype(np.float32)
 
 
 def _decode(column) -> np.ndarray:

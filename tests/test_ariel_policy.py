@@ -343,3 +343,93 @@ def test_non_finite_dataset_statistics_are_refused_naming_the_feature():
     stats = {STATE: {"mean": torch.zeros(16), "std": torch.full((16,), math.inf)}}
     with pytest.raises(ARIELConfigError, match=r"observation.state holds NaN or inf \(its 'std'"):
         make_ariel_pre_post_processors(_config("mlp"), dataset_stats=stats)
+
+
+# ---- RLPD-style critic ensembles and Cal-QL ---------------------------------------------------------------
+def test_a_critic_ensemble_with_layer_norm_and_a_random_target_subset(tmp_path):
+    torch.manual_seed(0)
+    policy = ARIELPolicy(_config("mlp", num_critics=10, critic_layer_norm=True, target_subset=2, tau=0.5))
+    assert policy.critic_names == [f"q{i}" for i in range(1, 11)]
+    assert len(policy.critics) == len(policy.target_critics) == 10
+    norms = [m for m in policy.q7.modules() if isinstance(m, torch.nn.LayerNorm)]
+    assert [n.normalized_shape for n in norms] == [(256,), (256,), (256,)]  # one per hidden layer
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in policy.actor.modules())
+    _, critic = policy.get_optim_params()
+    assert sum(p.numel() for p in critic["params"]) == 10 * sum(p.numel() for p in policy.q1.parameters())
+    # the paper's two critics keep the names (and so the checkpoints) they always had
+    assert ARIELPolicy(_config("mlp")).critic_names == ["q1", "q2"]
+
+    loss, info = policy.forward(_batch())
+    loss.backward()
+    assert torch.isfinite(loss) and info["q_ensemble_std"] > 0
+    assert all(p.grad is not None for q in policy.critics for p in q.parameters())
+    assert not any(p.grad is not None for q in policy.target_critics for p in q.parameters())
+    # each update's target uses 2 of the 10 target critics: make them differ, then the target depends on which
+    with torch.no_grad():
+        for i, q in enumerate(policy.target_critics):
+            q.trunk.head.bias.fill_(float(i))
+    targets = set()
+    for seed in range(6):
+        torch.manual_seed(seed)
+        targets.add(round(policy.forward(_batch(b=4))[1]["q_target"], 4))
+    assert len(targets) > 1
+    before = [p.clone() for p in policy.q10_target.parameters()]
+    policy.update()
+    for b, p, t in zip(before, policy.q10.parameters(), policy.q10_target.parameters(), strict=True):
+        assert torch.allclose(t, b + 0.5 * (p - b))
+
+    policy.save_pretrained(tmp_path / "m")
+    loaded = ARIELPolicy.from_pretrained(tmp_path / "m")
+    assert loaded.config.num_critics == 10 and loaded.config.critic_layer_norm
+    for a, b in zip(policy.state_dict().values(), loaded.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_calql_reads_the_rewards_ahead_and_floors_by_their_return():
+    from lerobot_ariel.policies.ariel import awac_losses as L
+
+    cfg = _config("mlp", calql_alpha=1.0, calql_horizon=5)
+    assert cfg.reward_delta_indices == [0, 1, 2, 3, 4] and _config("mlp").reward_delta_indices is None
+    policy = ARIELPolicy(cfg)
+    batch = _batch(b=4)
+    # lerobot-train's layout with reward delta indices: (B, H) rewards and their padding past the episode's end
+    batch["next.reward"] = torch.tensor([[0.0, 0, 1, 1, 1], [1, 1, 1, 0, 0], [0, 0, 0, 0, 0], [1, 1, 1, 1, 1]])
+    batch["next.reward_is_pad"] = torch.tensor([[0, 0, 0, 0, 0], [0, 0, 1, 1, 1], [0] * 5, [0, 0, 0, 0, 1]]).bool()
+    reward, mc = policy._rewards(batch)
+    g = 0.9666
+    torch.testing.assert_close(reward, torch.tensor([0.0, 1.0, 0.0, 1.0]))
+    torch.testing.assert_close(mc, torch.tensor([g**2 + g**3 + g**4, 1 + g, 0.0, 1 + g + g**2 + g**3]))
+    loss, info = policy.forward(batch)
+    assert torch.isfinite(loss) and info["calql_penalty"] != 0.0
+    # an online batch carries each frame's return itself
+    b2 = _batch(b=4)
+    b2["mc_return"] = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    torch.testing.assert_close(policy._rewards(b2)[1], b2["mc_return"])
+    with pytest.raises(ARIELConfigError, match="Monte-Carlo return"):
+        policy.forward(_batch(b=4))
+    assert L.discounted_returns(batch["next.reward"], ~batch["next.reward_is_pad"], g).shape == (4,)
+
+
+def test_calql_keeps_q_of_untaken_actions_below_the_data_actions():
+    """On a toy dataset (one action per state, reward 0, a Monte-Carlo return of 0), Q of actions the data never
+    took drifts with plain AWAC critics but Cal-QL pushes it below Q of the data's actions."""
+    gaps = {}
+    for alpha in (0.0, 5.0):
+        torch.manual_seed(0)
+        policy = ARIELPolicy(_config("mlp", calql_alpha=alpha, mlp_hidden_dims=[64, 64], critic_lr=1e-3))
+        opt = torch.optim.Adam([p for q in policy.critics for p in q.parameters()], lr=1e-3)
+        batch = _batch(b=64)
+        batch["action"] = torch.full((64, 7), 0.5)
+        batch["next.reward"] = torch.zeros(64)
+        batch["mc_return"] = torch.zeros(64)
+        for _ in range(150):
+            loss, _ = policy.forward(batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            policy.update()
+        untaken = dict(batch, action=torch.rand(64, 7) * 2 - 1)
+        q_data = policy.critic_estimates(batch)["q"].mean().item()
+        q_other = policy.critic_estimates(untaken)["q"].mean().item()
+        gaps[alpha] = q_data - q_other
+    assert gaps[5.0] > gaps[0.0] + 0.1, gaps

@@ -87,3 +87,85 @@ def test_gaussian_policy_parametrisation():
     # dim 1: N(1; 0, 1) -> -0.5 - 0.5 log 2pi ; dim 2: N(0.5; 0.5, 2) -> -log 2 - 0.5 log 2pi
     expected = -0.5 - math.log(2.0) - math.log(2 * math.pi)
     assert gaussian_log_prob(a, mean, log_std).item() == pytest.approx(expected)
+
+
+# ---- critic ensembles (RLPD) and Cal-QL: each term against values worked out by hand ---------------------
+def test_ensemble_reductions_and_the_random_target_subset():
+    from lerobot_ariel.policies.ariel.awac_losses import reduce_critics, target_subset
+
+    q = torch.tensor([[2.0, 4.0], [4.0, 0.0], [0.0, 2.0]])  # 3 critics, 2 samples
+    torch.testing.assert_close(reduce_critics(q, "mean"), torch.tensor([2.0, 2.0]))
+    torch.testing.assert_close(reduce_critics(q, "min"), torch.tensor([0.0, 0.0]))
+    with pytest.raises(ValueError, match="reduce must be"):
+        reduce_critics(q, "max")
+    assert target_subset(10, 0).tolist() == list(range(10)) and target_subset(2, 2).tolist() == [0, 1]
+    g = torch.Generator().manual_seed(0)
+    draws = [tuple(target_subset(10, 2, g).tolist()) for _ in range(50)]
+    assert all(len(set(d)) == 2 and all(0 <= i < 10 for i in d) for d in draws)
+    assert len(set(draws)) > 10  # a new subset per update, not one fixed pair
+
+
+def test_ensemble_target_critic_loss_and_advantage():
+    from lerobot_ariel.policies.ariel.awac_losses import ensemble_advantage, ensemble_critic_loss, ensemble_target
+
+    r = torch.tensor([0.0, 1.0])
+    q_next = torch.tensor([[2.0, 4.0], [4.0, 0.0], [0.0, 2.0]])
+    # mean (2, 2): 0 + 0.9 * 2 = 1.8 ; 1 + 0.9 * 2 = 2.8 ; min (0, 0): 0 ; 1
+    torch.testing.assert_close(ensemble_target(r, q_next, 0.9), torch.tensor([1.8, 2.8]))
+    torch.testing.assert_close(ensemble_target(r, q_next, 0.9, reduce="min"), torch.tensor([0.0, 1.0]))
+    # two critics: the same as the paper's bellman_target
+    torch.testing.assert_close(ensemble_target(r, q_next[:2], 0.9666), bellman_target(r, q_next[0], q_next[1], 0.9666))
+    q = torch.tensor([[1.0, 3.0], [3.0, 0.0], [2.0, 2.0]])
+    target = torch.tensor([1.0, 2.0])
+    # squared errors: critic 1 (0, 1), critic 2 (4, 4), critic 3 (1, 0): per sample 5 and 5
+    assert ensemble_critic_loss(q, target).item() == pytest.approx(5.0)
+    assert ensemble_critic_loss(q, target, mask=torch.tensor([True, False])).item() == pytest.approx(5.0)
+    assert ensemble_critic_loss(q[:2], target).item() == pytest.approx(critic_loss(q[0], q[1], target).item())
+    v = torch.tensor([[0.0, 1.0], [1.0, 1.0], [3.0, -1.0]])
+    # min: (1 - 0, 0 - (-1)) = (1, 1) ; mean: (2 - 4/3, 5/3 - 1/3) = (2/3, 4/3)
+    torch.testing.assert_close(ensemble_advantage(q, v, "min"), torch.tensor([1.0, 1.0]))
+    torch.testing.assert_close(ensemble_advantage(q, v, "mean"), torch.tensor([2 / 3, 4 / 3]))
+
+
+def test_discounted_returns_and_returns_to_go_stop_at_the_episode_end():
+    from lerobot_ariel.policies.ariel.awac_losses import discounted_returns
+    from lerobot_ariel.replay import returns_to_go
+
+    rewards = torch.tensor([[0.0, 1.0, 1.0], [1.0, 1.0, 0.0]])
+    valid = torch.tensor([[True, True, True], [True, False, False]])
+    # 0 + 0.5 * 1 + 0.25 * 1 = 0.75 ; 1 (the rest is past the episode's end)
+    torch.testing.assert_close(discounted_returns(rewards, valid, 0.5), torch.tensor([0.75, 1.0]))
+    # two episodes, frames 0-2 and 3-4
+    reward, has_next = [0.0, 1.0, 1.0, 0.0, 1.0], [True, True, False, True, False]
+    np_close = pytest.approx
+    assert returns_to_go(reward, has_next, 0.5, 2).tolist() == np_close([0.5, 1.5, 1.0, 0.5, 1.0])
+    assert returns_to_go(reward, has_next, 0.5, 10).tolist() == np_close([0.75, 1.5, 1.0, 0.5, 1.0])
+    assert returns_to_go(reward, has_next, 0.5, 1).tolist() == np_close(reward)
+
+
+def test_calql_penalty_floors_the_policy_actions_by_the_monte_carlo_return():
+    from lerobot_ariel.policies.ariel.awac_losses import calql_penalty
+
+    q_data = torch.tensor([[1.0]])  # 1 critic, 1 state
+    q_random, q_policy = torch.tensor([[[0.0]]]), torch.tensor([[[2.0]]])  # one uniform, one actor action
+    log_prob = torch.tensor([[0.5]])
+    # 1-D actions: log q(uniform) = log 0.5. Floored: max(2, 3) = 3 ->
+    # log(exp(0 - log 0.5) + exp(3 - 0.5)) - 1 = log(2 + e^2.5) - 1 = 1.65195
+    out = calql_penalty(q_data, q_random, q_policy, log_prob, torch.tensor([3.0]), action_dim=1)
+    assert out.shape == (1,) and out.item() == pytest.approx(math.log(2 + math.exp(2.5)) - 1, rel=1e-5)
+    # plain CQL(H), no floor: log(2 + e^1.5) - 1 = 0.86904
+    out = calql_penalty(q_data, q_random, q_policy, log_prob, None, action_dim=1)
+    assert out.item() == pytest.approx(math.log(2 + math.exp(1.5)) - 1, rel=1e-5)
+    # a floor below Q changes nothing
+    out = calql_penalty(q_data, q_random, q_policy, log_prob, torch.tensor([-5.0]), action_dim=1)
+    assert out.item() == pytest.approx(math.log(2 + math.exp(1.5)) - 1, rel=1e-5)
+    # temperature 2: 2 * log(exp(0 / 2 + log 2) + exp(3 / 2 - 0.5)) - 1 = 2 * log(2 + e) - 1
+    out = calql_penalty(q_data, q_random, q_policy, log_prob, torch.tensor([3.0]), action_dim=1, temperature=2.0)
+    assert out.item() == pytest.approx(2 * math.log(2 + math.e) - 1, rel=1e-5)
+    # per critic, mean over states: two critics, two states, 7-D actions (log q = 7 log 0.5)
+    q_data = torch.tensor([[1.0, 2.0], [0.0, 0.0]])
+    q_random = torch.zeros(2, 2, 1)
+    q_policy = torch.zeros(2, 2, 1)
+    out = calql_penalty(q_data, q_random, q_policy, torch.zeros(2, 1), None, action_dim=7)
+    lse = math.log(2 ** 7 + 1)
+    torch.testing.assert_close(out, torch.tensor([lse - 1.5, lse]))

@@ -83,3 +83,31 @@ def test_imitation_probe_explores_and_imitates(offline):
         assert re.search(rf"\| {row} \| \d+ \| {RATE} \| {RATE} \|", text), text
     # the control imitates every trial, successful or not: the imitation itself always runs
     assert re.search(rf"\| every white-noise trial \(control\) \| 4 \| {RATE} \| {RATE} \|", text), text
+
+
+def test_update_diagnosis_compares_with_cem_alone_and_reads_every_checkpoint(offline, tmp_path):
+    prior, policy_dir = offline
+    runs = {}
+    for name, updates in (("cem", 0), ("updates", 2)):
+        runs[name] = tmp_path / name
+        res = run_cli(
+            "ariel-finetune", f"--policy.path={policy_dir}", "--env.type=ariel_widowx", "--env.task=duck_in_box",
+            f"--prior.root={prior}", f"--output_dir={runs[name]}", "--trajectory_length=5", "--total_trials=4",
+            "--warmup_trajectories=1", f"--updates_per_trajectory={updates}", "--batch_size=8", "--eval_every=2",
+            "--eval_episodes=1", "--dataset_flush_every=3",
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr[-3000:]
+    out = tmp_path / "diag"
+    text = _script("update_diagnosis.py", "--run", runs["updates"], "--cem_run", runs["cem"], "--out", out)
+    assert "| trial | CEM alone fwd | CEM alone bwd | updates fwd | updates bwd |" in text, text
+    assert "CEM alone: 0 updates" in text and "updates: 6 updates" in text, text
+    for policy in ("offline", "trial 2", "trial 4"):
+        assert re.search(rf"\| {policy} \| forward \| -?\d+\.\d\d \| \d+\.\d\d \|", text), text
+    assert (out / "update_diagnosis.png").stat().st_size > 5000
+    rows = json.loads((out / "update_diagnosis.json").read_text())["rows"]
+    # the offline policy's actor is where the drift is measured from; the run's Q's are its checkpoints' own
+    offline_rows = [r for r in rows if r["policy"] == "offline"]
+    assert offline_rows and all(r["actor_drift"] == 0.0 for r in offline_rows)
+    assert {r["policy"] for r in rows} == {"offline", "trial 2", "trial 4"}
+    # 20 frames of 4 trials, the last trial still pending (flushed every 3): all read; MC returns per trial
+    assert sum(r["frames"] for r in rows if r["policy"] == "offline") == 20

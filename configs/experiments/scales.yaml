@@ -35,6 +35,11 @@ cpu:
   generalization:         # trial 50: the offline networks with 50 trials of z search (updates start after warm-up)
     trials: [50, 100, 200, 300]
     episodes: 20
+  long_online:            # over finetune for online_updates (issue 24's protocol): 600 trials, N = 80, 50 episodes
+    total_trials: 600
+    external_reset_every: 80
+    eval_every: 100
+    eval_episodes: 50
 gpu:
   prior:
     trajectories_per_task: 512
@@ -59,6 +64,9 @@ gpu:
   generalization:         # trial 100: the offline networks with 100 trials of z search (warm-up)
     trials: [100, 360, 600]
     episodes: 20
+  long_online:
+    eval_every: 100
+    eval_episodes: 50
 toy:
   prior:
     tasks: duck_in_bowl
@@ -99,3 +107,4 @@ toy:
   generalization:
     trials: [2, 4]
     episodes: 1
+  long_online: {}

@@ -55,7 +55,7 @@ def evaluate_checkpoint(
 
     from ..dataset_schema import FORWARD, TASK_EMBEDDING
     from ..policies.ariel.modeling_ariel import ARIELPolicy
-    from ..practice import SimTrialEnv, evaluate
+    from ..practice import SimTrialEnv, evaluate, evaluation_layouts
 
     policy = ARIELPolicy.from_pretrained(policy_dir).eval()
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(policy_dir))
@@ -76,7 +76,8 @@ def evaluate_checkpoint(
     for name in tasks:
         world = SimTrialEnv(name, obs_type=obs_type, image_size=cfg.image_size or 48, seed=seed, registry=registry)
         try:
-            out[name] = evaluate(world, lambda d: act, episodes, steps, (FORWARD,))["forward_success"]
+            out[name] = evaluate(world, lambda d: act, episodes, steps, (FORWARD,),
+                                 evaluation_layouts(seed))["forward_success"]  # fmt: skip
         finally:
             world.close()
     return out

@@ -41,6 +41,9 @@ class MethodSpec:
     # method's policy is trained on (the target's data or the demos; the prior data for prior and scratch), so
     # each scale sizes it: e.g. a larger oracle dataset
     data: str = ""
+    # lerobot-train flags over the scale's for this method's offline policy (e.g. policy.num_critics: 10): the
+    # method then trains a policy of its own, named after it
+    train: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -54,6 +57,9 @@ class ExperimentSpec:
     kind: str = "online"
     objects: list[str] = field(default_factory=list)  # generalization: the objects swapped in
     source: str = ""
+    # a section of the scale whose ariel-finetune flags go over the scale's finetune section for every method of
+    # the experiment (its protocol: trials, resets, evaluation); a method's own flags go over these
+    protocol: str = ""
 
 
 @dataclass
@@ -113,22 +119,27 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
     for name, m in (data["methods"] or {}).items():
         if not isinstance(m, dict) or m.get("policy") not in POLICIES:
             raise ExperimentError(f"{where}: method {name!r} needs policy: one of {', '.join(POLICIES)}")
-        unknown = [k for k in m if k not in ("label", "policy", "finetune", "data")]
+        unknown = [k for k in m if k not in ("label", "policy", "finetune", "data", "train")]
         if unknown:
             raise ExperimentError(f"{where}: method {name!r} has unknown field {unknown[0]!r}")
         if not isinstance(m.get("finetune") or {}, dict):
             raise ExperimentError(f"{where}: method {name!r}: finetune must be a mapping of flags to values")
+        if not isinstance(m.get("train") or {}, dict):
+            raise ExperimentError(f"{where}: method {name!r}: train must be a mapping of lerobot-train flags to values")
         if not isinstance(m.get("data", ""), str):
             raise ExperimentError(f"{where}: method {name!r}: data names a section of the scale (scales.yaml)")
         methods[name] = MethodSpec(
-            name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}), m.get("data", "")
-        )
+            name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}), m.get("data", ""),
+            dict(m.get("train") or {}),
+        )  # fmt: skip
     if not methods:
         raise ExperimentError(f"{where}: no methods")
     objects = list(data.get("objects") or [])
     for o in objects:
         if o not in registry.objects:
             raise ExperimentError(f"{where}: unknown object {o!r} (the registry has {', '.join(registry.objects)})")
+    if not isinstance(data.get("protocol", ""), str):
+        raise ExperimentError(f"{where}: protocol names a section of the scale (scales.yaml)")
     if kind == "generalization" and not objects:
         raise ExperimentError(f"{where}: a generalization experiment lists the objects to swap in (objects: [...])")
     return ExperimentSpec(
@@ -141,6 +152,7 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
         kind,
         objects,
         str(path),
+        data.get("protocol", ""),
     )
 
 
@@ -228,8 +240,8 @@ class Planner:
         return self.add(Job(key, "merge", argv, deps=[p.key for p in parts], info={"dataset": str(root)}))
 
     # ---- offline -------------------------------------------------------------------------------
-    def train(self, name: str, data: Job, extra_tasks: list[str] | None = None) -> Job:
-        settings = dict(self.scale["train"])
+    def train(self, name: str, data: Job, extra_tasks: list[str] | None = None, over: dict | None = None) -> Job:
+        settings = {**self.scale["train"], **(over or {})}
         recipe = settings.pop("config_path", None)
         flags = _flags(settings)
         if recipe:
@@ -269,11 +281,13 @@ class Planner:
         )
 
     def offline_policy(
-        self, kind: str, target: str, targets: list[str], data: str = ""
+        self, kind: str, target: str, targets: list[str], data: str = "", train: tuple[str, dict] | None = None
     ) -> tuple[Job, Job | None, Job | None]:
         """(the offline policy's job, the data replayed online or None, the demos or None); ``data`` names the scale's
-        section whose collection settings go over the scale's own (MethodSpec.data), and joins the jobs' names."""
+        section whose collection settings go over the scale's own (MethodSpec.data), and joins the jobs' names;
+        ``train`` (a method's name, its lerobot-train flags) trains a policy of the method's own on that data."""
         over = self._data_section(data) if data else {}
+        tag_train, train_over = (f"_{train[0]}", train[1]) if train and train[1] else ("", None)
 
         def settings(base: dict) -> tuple[dict, str]:
             # a section that changes nothing at this scale shares the plain jobs
@@ -285,34 +299,41 @@ class Planner:
             extra = [self.registry.get(n).description for t in targets for n in (t, self.registry.get(t).reverse)]
             flags, tag = settings(self.scale["prior"])
             prior = self.collect(f"prior{tag}", flags)
-            policy = self.train(f"prior{tag}", prior, extra)
+            policy = self.train(f"prior{tag}{tag_train}", prior, extra, train_over)
             return policy, (None if kind == "scratch" else prior), None
         if kind == "target":
             flags, tag = settings({**self._collect_base(), **self.scale["target_data"]})
             collected = self.collect(f"target_{target}{tag}", flags, tasks=target)
-            return self.train(f"target_{target}{tag}", collected), collected, None
+            return self.train(f"target_{target}{tag}{tag_train}", collected, over=train_over), collected, None
         flags, tag = settings({**self._collect_base(), **self.scale["demos"]})
         demos = self.collect(f"demos_{target}{tag}", flags, tasks=target)
         if kind == "demos":
-            return self.train(f"demos_{target}{tag}", demos), demos, demos
+            return self.train(f"demos_{target}{tag}{tag_train}", demos, over=train_over), demos, demos
         merged = self.merged(f"prior_demos_{target}{tag}", [self.prior_data(), demos])
-        return self.train(f"prior_demos_{target}{tag}", merged), merged, demos
+        return self.train(f"prior_demos_{target}{tag}{tag_train}", merged, over=train_over), merged, demos
 
-    def _data_section(self, section: str) -> dict:
+    def _data_section(self, section: str, what: str = "data") -> dict:
         if not isinstance(self.scale.get(section), dict) or section in STAGES:
             raise ExperimentError(
-                f"data: {section!r} is no section of scale {self.scale_name!r}: add it to the scales file, with "
-                "the ariel-collect flags to change"
+                f"{what}: {section!r} is no section of scale {self.scale_name!r}: add it to the scales file, with "
+                "the flags to change"
             )
         return self.scale[section]
 
     # ---- online --------------------------------------------------------------------------------
     def finetune(self, exp: ExperimentSpec, method: MethodSpec, target: str, seed: int) -> Job:
         try:
-            policy, data, demos = self.offline_policy(method.policy, target, exp.targets, method.data)
+            policy, data, demos = self.offline_policy(method.policy, target, exp.targets, method.data,
+                                                      (method.name, method.train))  # fmt: skip
         except ExperimentError as e:
             raise ExperimentError(f"experiment {exp.name!r}, method {method.name!r}: {e}") from None
-        settings = {**self.scale["finetune"], **method.finetune, "seed": seed}
+        protocol = {}
+        if exp.protocol:
+            try:
+                protocol = self._data_section(exp.protocol, "protocol")
+            except ExperimentError as e:
+                raise ExperimentError(f"experiment {exp.name!r}: {e}") from None
+        settings = {**self.scale["finetune"], **protocol, **method.finetune, "seed": seed}
         use_demos = bool(settings.pop("demos", False))
         # every run keeps a checkpoint at the generalization trials (runs are shared between experiments; a
         # checkpoint is written at every evaluation anyway, so this adds only the trials between those)

@@ -20,10 +20,13 @@ META_BATCH_TASKS = 8  # prior batches: 8 tasks per batch, as the original code s
 class OnlineBuffer:
     """Growable per-frame arrays: observations, action, reward, done, z and the direction."""
 
-    def __init__(self, shapes: dict[str, tuple[int, ...]], z_dim: int, capacity: int = 4096):
-        # shapes: observation keys (state, env state, camera keys) and "action" -> per-frame shape
+    def __init__(self, shapes: dict[str, tuple[int, ...]], z_dim: int, capacity: int = 4096,
+                 returns: tuple[float, int] | None = None):  # fmt: skip
+        # shapes: observation keys (state, env state, camera keys) and "action" -> per-frame shape;
+        # returns: (discount, horizon) to keep each frame's Monte-Carlo return within its trajectory (Cal-QL)
         self.shapes = dict(shapes)
         self.z_dim = z_dim
+        self.returns = returns
         self.size = 0
         self._arrays: dict[str, np.ndarray] = {}
         self._alloc(capacity)
@@ -35,6 +38,7 @@ class OnlineBuffer:
         new = {k: np.zeros((capacity, *s), dtype=dtype(k)) for k, s in self.shapes.items()}
         new[TASK_EMBEDDING] = np.zeros((capacity, self.z_dim), np.float32)
         new[REWARD] = np.zeros(capacity, np.float32)
+        new["mc_return"] = np.zeros(capacity, np.float32)
         new[DONE] = np.zeros(capacity, bool)
         new["has_next"] = np.zeros(capacity, bool)
         new["backward"] = np.zeros(capacity, bool)
@@ -74,6 +78,11 @@ class OnlineBuffer:
         self._arrays[DONE][sl] = np.asarray(frames[DONE]).reshape(n)
         self._arrays[TASK_EMBEDDING][sl] = np.asarray(z, np.float32).reshape(1, self.z_dim)
         self._arrays["has_next"][sl] = np.r_[np.ones(n - 1, bool), False]
+        if self.returns is not None:
+            from ..replay import returns_to_go
+
+            self._arrays["mc_return"][sl] = returns_to_go(self._arrays[REWARD][sl], self._arrays["has_next"][sl],
+                                                          *self.returns)  # fmt: skip
         self._arrays["backward"][sl] = backward
         self.size += n
 
@@ -103,6 +112,8 @@ class OnlineBuffer:
         out[TASK_EMBEDDING] = self._arrays[TASK_EMBEDDING][idx]
         out[REWARD] = self._arrays[REWARD][idx]
         out[DONE] = self._arrays[DONE][idx]
+        if self.returns is not None:
+            out["mc_return"] = self._arrays["mc_return"][idx]
         return out
 
 
@@ -142,4 +153,6 @@ def to_policy_batch(
     batch[ACTION] = torch.from_numpy(np.concatenate([p[ACTION] for p in parts]))
     batch[REWARD] = torch.from_numpy(np.concatenate([p[REWARD] for p in parts]).astype(np.float32))
     batch[DONE] = torch.from_numpy(np.concatenate([p[DONE] for p in parts]))
+    if all("mc_return" in p for p in parts):
+        batch["mc_return"] = torch.from_numpy(np.concatenate([p["mc_return"] for p in parts]).astype(np.float32))
     return batch

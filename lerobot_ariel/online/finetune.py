@@ -36,7 +36,7 @@ import numpy as np
 import torch
 
 from ..dataset_schema import BACKWARD, DIRECTIONS, FORWARD, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING
-from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, TrialEnv, evaluate, rollout
+from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, TrialEnv, evaluate, evaluation_layouts, rollout
 from .actors import ActorVariants
 from .buffer import OnlineBuffer, prior_sample, to_policy_batch
 from .cem import TaskEmbeddingCEM
@@ -92,8 +92,12 @@ class Finetuner:
         target_known = all(self.descriptions[d] in self.tasks for d in DIRECTIONS)
         frac = cfg.prior_fraction if (target_known or not cfg.prior_only_for_known_target) else 0.0
         self.prior_batch = int(round(frac * cfg.batch_size)) if self.prior is not None else 0
+        pc = self.policy.config  # Cal-QL's floor: every sampled frame carries its Monte-Carlo return
+        returns = (pc.discount, pc.calql_horizon) if pc.calql_alpha else None
+        if returns and self.prior is not None:
+            self.prior.with_returns(*returns)
         self.buffer = OnlineBuffer({**{k: self._frame_shape(k) for k in self.obs_keys},
-                                    "action": (self.policy.action_dim,)}, self.z_dim)  # fmt: skip
+                                    "action": (self.policy.action_dim,)}, self.z_dim, returns=returns)  # fmt: skip
         self.recorder = TrajectoryRecorder(
             self.run_dir.out / ONLINE_DATA,
             f"local/ariel_online_{self.env.forward_task}",
@@ -253,7 +257,8 @@ class Finetuner:
             with self.actors.acting():
                 result.update(evaluate(self.eval_env,
                                        lambda d: self._actor(self.cem[d].sample(rng), False, self._controller(d)),
-                                       self.cfg.eval_episodes, self.cfg.trajectory_length, directions))  # fmt: skip
+                                       self.cfg.eval_episodes, self.cfg.trajectory_length, directions,
+                                       evaluation_layouts(self.cfg.seed)))  # fmt: skip
         finally:
             torch.set_rng_state(torch_rng)
             self.policy.train(was_training)

@@ -82,6 +82,22 @@ class ARIELConfig(PreTrainedConfig):
     critic_weight_decay: float = 0.0
     alpha: float = 0.0  # entropy bonus in the target; the paper uses none
     target_reduce: str = "mean"  # "mean" of both target critics (paper/original) or "min" (rlkit)
+    # Critic ensembles (RLPD; not in the paper, README "A stronger online phase"): num_critics critics, each
+    # trunk with LayerNorm after every hidden layer (critic_layer_norm), the target reduced (target_reduce) over
+    # target_subset target critics drawn at random per update (0: all of them), the advantage over the ensemble's
+    # advantage_reduce. The paper: 2 critics, no LayerNorm, the mean of both targets, the min in the advantage.
+    num_critics: int = 2
+    critic_layer_norm: bool = False
+    target_subset: int = 0
+    advantage_reduce: str = "min"
+    # Cal-QL (not in the paper): calql_alpha times the conservative penalty (each critic's logsumexp over
+    # calql_actions uniform and calql_actions actor-sampled actions minus its Q of the data action), the
+    # actor-sampled actions' values floored by the data's Monte-Carlo return over calql_horizon steps
+    # (lerobot-train reads the rewards that far ahead through the reward's delta indices); 0 turns it off.
+    calql_alpha: float = 0.0
+    calql_actions: int = 4
+    calql_horizon: int = 40
+    calql_temperature: float = 1.0
     mask_terminals: bool = False  # the original never masks: its env does not end episodes
     clip_target: bool = True  # Bellman target clamped to reward_range / (1 - discount); not in the paper (RESULTS.md)
     reward_range: list[float] = field(default_factory=lambda: [0.0, 1.0])
@@ -103,6 +119,21 @@ class ARIELConfig(PreTrainedConfig):
             raise ARIELConfigError(
                 f"policy.target_reduce must be one of {TARGET_REDUCTIONS}, got {self.target_reduce!r}"
             )
+        if self.advantage_reduce not in TARGET_REDUCTIONS:
+            raise ARIELConfigError(
+                f"policy.advantage_reduce must be one of {TARGET_REDUCTIONS}, got {self.advantage_reduce!r}"
+            )
+        if self.num_critics < 1:
+            raise ARIELConfigError(f"policy.num_critics must be at least 1, got {self.num_critics}")
+        if not 0 <= self.target_subset <= self.num_critics:
+            raise ARIELConfigError(
+                f"policy.target_subset must be in [0, num_critics={self.num_critics}] (0: all critics), "
+                f"got {self.target_subset}"
+            )
+        if self.calql_alpha < 0:
+            raise ARIELConfigError(f"policy.calql_alpha must be >= 0 (0 turns Cal-QL off), got {self.calql_alpha}")
+        if self.calql_actions < 1 or self.calql_horizon < 1 or self.calql_temperature <= 0:
+            raise ARIELConfigError("policy.calql_actions and calql_horizon must be >= 1, calql_temperature > 0")
         if self.next_observations not in NEXT_OBSERVATIONS:
             raise ARIELConfigError(
                 f"policy.next_observations must be one of {NEXT_OBSERVATIONS}, got {self.next_observations!r}"
@@ -139,8 +170,9 @@ class ARIELConfig(PreTrainedConfig):
         return None
 
     @property
-    def reward_delta_indices(self) -> None:
-        return None
+    def reward_delta_indices(self) -> list[int] | None:
+        # Cal-QL's Monte-Carlo floor needs the rewards ahead of each frame (truncated at its episode's end)
+        return list(range(self.calql_horizon)) if self.calql_alpha else None
 
     def get_optimizer_preset(self) -> AdamConfig:
         # One Adam over two parameter groups (see ARIELPolicy.get_optim_params): lerobot-train steps a

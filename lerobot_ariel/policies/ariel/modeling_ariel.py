@@ -68,17 +68,28 @@ class ARIELPolicy(PreTrainedPolicy):
         self.actor = GaussianActor(
             self._observation_net(flat_dim, self.action_dim, 1e-3), self.action_dim, config.init_log_std_param
         )
-        self.q1 = self._observation_net(flat_dim + self.action_dim, 1, 1e-4)
-        self.q2 = self._observation_net(flat_dim + self.action_dim, 1, 1e-4)
-        self.q1_target = copy.deepcopy(self.q1).requires_grad_(False)
-        self.q2_target = copy.deepcopy(self.q2).requires_grad_(False)
+        # The critics are attributes q1, q2, ... (and q1_target, ...): the paper's two keep the names, and so the
+        # checkpoints, they always had.
+        self.critic_names = [f"q{i + 1}" for i in range(config.num_critics)]
+        for name in self.critic_names:
+            setattr(self, name, self._observation_net(flat_dim + self.action_dim, 1, 1e-4, config.critic_layer_norm))
+        for name in self.critic_names:
+            setattr(self, f"{name}_target", copy.deepcopy(getattr(self, name)).requires_grad_(False))
 
-    def _observation_net(self, flat_dim: int, out_dim: int, init_scale: float) -> ObservationNet:
+    def _observation_net(self, flat_dim: int, out_dim: int, init_scale: float, layer_norm: bool = False):
         cfg = self.config
         if cfg.encoder == "cnn":
             enc = ConvEncoder(cfg.image_size, cfg.conv_channels, cfg.conv_kernel_size, cfg.pool_sizes, cfg.crop_pad)
-            return ObservationNet(enc, flat_dim, cfg.hidden_dims, out_dim, init_scale)
-        return ObservationNet(None, flat_dim, cfg.mlp_hidden_dims, out_dim, init_scale)
+            return ObservationNet(enc, flat_dim, cfg.hidden_dims, out_dim, init_scale, layer_norm)
+        return ObservationNet(None, flat_dim, cfg.mlp_hidden_dims, out_dim, init_scale, layer_norm)
+
+    @property
+    def critics(self) -> list[ObservationNet]:
+        return [getattr(self, n) for n in self.critic_names]
+
+    @property
+    def target_critics(self) -> list[ObservationNet]:
+        return [getattr(self, f"{n}_target") for n in self.critic_names]
 
     # ---- LeRobot API -------------------------------------------------------------------------------
     @classmethod
@@ -92,7 +103,7 @@ class ARIELPolicy(PreTrainedPolicy):
         return [
             {"params": list(self.actor.parameters()), "lr": cfg.actor_lr, "weight_decay": cfg.actor_weight_decay},
             {
-                "params": list(self.q1.parameters()) + list(self.q2.parameters()),
+                "params": [p for q in self.critics for p in q.parameters()],
                 "lr": cfg.critic_lr,
                 "weight_decay": cfg.critic_weight_decay,
             },
@@ -142,42 +153,37 @@ class ARIELPolicy(PreTrainedPolicy):
         image, flat = self._inputs(batch, step=0)
         next_image, next_flat = self._inputs(batch, step=1)
         action = batch[ACTION]
-        reward = batch[REWARD].reshape(-1).float()
+        reward, mc_return = self._rewards(batch)
         done = batch[DONE].reshape(-1).float() if DONE in batch else torch.zeros_like(reward)
         valid = self._has_next(batch)
 
         with torch.no_grad():
             next_mean, next_log_std = self.actor(next_image, next_flat)
             next_action = self.actor.sample(next_mean, next_log_std)
-            q1_next = self.q1_target(next_image, torch.cat([next_flat, next_action], -1)).squeeze(-1)
-            q2_next = self.q2_target(next_image, torch.cat([next_flat, next_action], -1)).squeeze(-1)
+            chosen = L.target_subset(cfg.num_critics, cfg.target_subset).tolist()  # RLPD: 2 of 10 at random
+            targets = self.target_critics
+            q_next = torch.stack([targets[i](next_image, torch.cat([next_flat, next_action], -1)).squeeze(-1)
+                                  for i in chosen])  # fmt: skip
             if cfg.alpha:
-                entropy_term = cfg.alpha * L.gaussian_log_prob(next_action, next_mean, next_log_std)
-                q1_next, q2_next = q1_next - entropy_term, q2_next - entropy_term
-            target = L.bellman_target(
-                reward,
-                q1_next,
-                q2_next,
-                cfg.discount,
-                done,
-                reduce=cfg.target_reduce,
-                mask_terminals=cfg.mask_terminals,
-                value_range=cfg.value_range(),
-            )
+                q_next = q_next - cfg.alpha * L.gaussian_log_prob(next_action, next_mean, next_log_std)
+            target = L.ensemble_target(reward, q_next, cfg.discount, done, reduce=cfg.target_reduce,
+                                       mask_terminals=cfg.mask_terminals, value_range=cfg.value_range())  # fmt: skip
 
-        # Each critic encodes s once (one random crop) for both Q(s, a_data) and V(s) = Q(s, mu(s)).
-        f1, f2 = self.q1.encode(image), self.q2.encode(image)
+        # Each critic encodes s once (one random crop) for Q(s, a_data), V(s) = Q(s, mu(s)) and Cal-QL's actions.
+        feats = [q.encode(image) for q in self.critics]
         q_in = torch.cat([flat, action], -1)
-        q1 = self.q1.head(f1, q_in).squeeze(-1)
-        q2 = self.q2.head(f2, q_in).squeeze(-1)
-        critic_loss = L.critic_loss(q1, q2, target, mask=valid)
-
+        q_data = torch.stack([q.head(f, q_in).squeeze(-1) for q, f in zip(self.critics, feats, strict=True)])
+        critic_loss = L.ensemble_critic_loss(q_data, target, mask=valid)
         mean, log_std = self.actor(image, flat)
+        calql = None
+        if cfg.calql_alpha:
+            calql = self._calql_penalty(feats, flat, q_data, mc_return, mean.detach(), log_std.detach())
+            critic_loss = critic_loss + cfg.calql_alpha * calql.sum()
         with torch.no_grad():
             mean_in = torch.cat([flat, mean.detach()], -1)
-            v1 = self.q1.head(None if f1 is None else f1.detach(), mean_in).squeeze(-1)
-            v2 = self.q2.head(None if f2 is None else f2.detach(), mean_in).squeeze(-1)
-            adv = L.advantage(q1.detach(), q2.detach(), v1, v2)
+            q_mean = torch.stack([q.head(None if f is None else f.detach(), mean_in).squeeze(-1)
+                                  for q, f in zip(self.critics, feats, strict=True)])  # fmt: skip
+            adv = L.ensemble_advantage(q_data.detach(), q_mean, cfg.advantage_reduce)
             weights, weight_max, weights_sq_sum, n, valid_share, world = self._whole_batch(adv, valid)
         # This shard's part of the whole batch's losses, times the process count as DDP averages the gradients
         # (one process: world = valid_share = 1, the losses as they are).
@@ -189,15 +195,18 @@ class ARIELPolicy(PreTrainedPolicy):
                 anchor_mean, _ = anchor(image, flat)
             policy_loss = policy_loss - anchor_weight * L.gaussian_log_prob(anchor_mean, mean, log_std).mean()
 
+        q1 = q_data[0].detach()
+        q2 = q_data[1].detach() if len(q_data) > 1 else q1
         finite_keys, finite = self._finite_inputs(batch)
         names = ["critic_loss", "policy_loss", "q1", "q2", "q_target", "advantage", "advantage_std", "weight_max",
-                 "weight_ess", "log_prob", "action_std", "reward", "valid_next"]  # fmt: skip
+                 "weight_ess", "log_prob", "action_std", "reward", "valid_next", "q_ensemble_std",
+                 "calql_penalty"]  # fmt: skip
         values = torch.stack(
             [
                 critic_loss.detach(),
                 policy_loss.detach(),
-                q1.detach().mean(),
-                q2.detach().mean(),
+                q1.mean(),
+                q2.mean(),
                 target.mean(),
                 adv.mean(),
                 adv.std() if adv.numel() > 1 else torch.zeros((), device=adv.device),
@@ -207,6 +216,8 @@ class ARIELPolicy(PreTrainedPolicy):
                 log_std.detach().exp().mean(),
                 reward.mean(),
                 valid.float().mean(),
+                q_data.detach().std(0).mean() if len(q_data) > 1 else torch.zeros((), device=adv.device),
+                calql.detach().mean() if calql is not None else torch.zeros((), device=adv.device),
             ]
         )
         values = values.tolist() + finite.tolist()  # one device sync per step, the input check included
@@ -257,13 +268,72 @@ class ARIELPolicy(PreTrainedPolicy):
         flags = [torch.isfinite(batch[k]).all() for k in keys]
         return keys, torch.stack(flags).float() if flags else torch.ones(0)
 
+    def _rewards(self, batch: dict) -> tuple[Tensor, Tensor | None]:
+        """(r of each transition (B,), its Monte-Carlo return (B,) or None when the batch has no way to it).
+
+        The return is the batch's ``mc_return`` (the online buffer's and the prior store's, per frame) or, from
+        lerobot-train with Cal-QL's reward delta indices, the discounted sum of the rewards ahead (B, H) up to
+        the episode's end (``next.reward_is_pad``)."""
+        rewards = batch[REWARD].float()
+        if "mc_return" in batch:
+            return rewards.reshape(len(rewards), -1)[:, 0], batch["mc_return"].reshape(-1).float()
+        if rewards.dim() == 2 and rewards.shape[1] > 1:  # (B, H): the rewards ahead through delta indices
+            pad = batch.get(f"{REWARD}_is_pad")
+            valid = torch.ones_like(rewards, dtype=torch.bool) if pad is None else ~pad.bool()
+            return rewards[:, 0], L.discounted_returns(rewards, valid, self.config.discount)
+        return rewards.reshape(-1), None
+
+    def _calql_penalty(self, feats: list, flat: Tensor, q_data: Tensor, mc_return: Tensor | None, mean: Tensor,
+                       log_std: Tensor) -> Tensor:  # fmt: skip
+        """Cal-QL's penalty per critic (N,) on calql_actions uniform and as many actor-sampled actions per state
+        (the critics' gradients only: the actions are drawn without gradients)."""
+        cfg = self.config
+        if mc_return is None:
+            raise ARIELConfigError(
+                "policy.calql_alpha > 0 needs each frame's Monte-Carlo return: lerobot-train reads it through the "
+                "reward's delta indices; an online batch needs 'mc_return' (ariel-finetune adds it)"
+            )
+        b, k, a = flat.shape[0], cfg.calql_actions, self.action_dim
+        with torch.no_grad():
+            uniform = torch.rand(b, k, a, device=flat.device) * 2.0 - 1.0
+            sampled = self.actor.sample(mean[:, None].expand(b, k, a), log_std[:, None].expand(b, k, a))
+            log_prob = L.gaussian_log_prob(sampled, mean[:, None], log_std[:, None])  # (B, K)
+        actions = torch.cat([uniform, sampled], 1)  # (B, 2K, A)
+        flat_k = flat[:, None].expand(b, 2 * k, flat.shape[-1])
+        values = []
+        for q, f in zip(self.critics, feats, strict=True):
+            f_k = None if f is None else f[:, None].expand(b, 2 * k, f.shape[-1]).reshape(b * 2 * k, -1)
+            values.append(q.head(f_k, torch.cat([flat_k, actions], -1).reshape(b * 2 * k, -1)).reshape(b, 2 * k))
+        values = torch.stack(values)  # (N, B, 2K)
+        return L.calql_penalty(q_data, values[..., :k], values[..., k:], log_prob, mc_return, a,
+                               cfg.calql_temperature)  # fmt: skip
+
     def update(self) -> None:
         """Polyak averaging of the target critics, after every optimizer step."""
         tau = self.config.tau
         with torch.no_grad():
-            for net, target in ((self.q1, self.q1_target), (self.q2, self.q2_target)):
+            for net, target in zip(self.critics, self.target_critics, strict=True):
                 for p, tp in zip(net.parameters(), target.parameters(), strict=True):
                     tp.lerp_(p, tau)
+
+    @torch.no_grad()
+    def critic_estimates(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """Without augmentation or gradients: each critic's Q of the batch's actions and V = Q at the actor's
+        mean, (N, B), and the actor's mean (B, A), on the batch's s (for diagnostics)."""
+        was_training = self.training
+        self.eval()
+        try:
+            image, flat = self._inputs(batch, step=0)
+            mean, _ = self.actor(image, flat)
+            out = {"q": [], "v": [], "mean": mean}
+            for q in self.critics:
+                f = q.encode(image)
+                out["q"].append(q.head(f, torch.cat([flat, batch[ACTION].float()], -1)).squeeze(-1))
+                out["v"].append(q.head(f, torch.cat([flat, mean], -1)).squeeze(-1))
+        finally:
+            self.train(was_training)
+        out["q"], out["v"] = torch.stack(out["q"]), torch.stack(out["v"])
+        return out
 
     # ---- inputs ------------------------------------------------------------------------------------
     def task_vectors(self, batch: dict, step: int | None) -> Tensor:

@@ -50,13 +50,16 @@ class ConvEncoder(nn.Module):
 
 
 class Trunk(nn.Module):
-    """Fully connected layers with ReLU, then a linear head initialised uniformly in +-init_scale."""
+    """Fully connected layers with ReLU, then a linear head initialised uniformly in +-init_scale.
 
-    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, init_scale: float):
+    ``layer_norm``: LayerNorm between each hidden layer and its ReLU (RLPD's critics), which bounds how far
+    Q can extrapolate to actions the data never took."""
+
+    def __init__(self, in_dim: int, hidden: list[int], out_dim: int, init_scale: float, layer_norm: bool = False):
         super().__init__()
         layers: list[nn.Module] = []
         for h in hidden:
-            layers += [nn.Linear(in_dim, h), nn.ReLU()]
+            layers += [nn.Linear(in_dim, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
             in_dim = h
         self.body = nn.Sequential(*layers)
         self.head = nn.Linear(in_dim, out_dim)
@@ -70,11 +73,12 @@ class Trunk(nn.Module):
 class ObservationNet(nn.Module):
     """Optional CNN on the image, concatenated with the flat inputs, into a fully connected trunk."""
 
-    def __init__(self, encoder: ConvEncoder | None, flat_dim: int, hidden: list[int], out_dim: int, init_scale: float):
+    def __init__(self, encoder: ConvEncoder | None, flat_dim: int, hidden: list[int], out_dim: int, init_scale: float,
+                 layer_norm: bool = False):  # fmt: skip
         super().__init__()
         self.encoder = encoder
         in_dim = flat_dim + (encoder.out_dim if encoder is not None else 0)
-        self.trunk = Trunk(in_dim, hidden, out_dim, init_scale)
+        self.trunk = Trunk(in_dim, hidden, out_dim, init_scale, layer_norm)
 
     def encode(self, image: torch.Tensor | None) -> torch.Tensor | None:
         return None if self.encoder is None else self.encoder(image)

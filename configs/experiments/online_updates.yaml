@@ -1,0 +1,34 @@
+# Issue 24: what the online phase's gradient updates add beyond CEM choosing among the prior skills.
+name: online_updates
+title: Online updates beyond CEM
+claim: >-
+  ARIEL's online reinforcement learning improves the policy beyond selecting a prior skill: after 600 trials the
+  default's forward success is at least 0.2 above CEM alone (--updates_per_trajectory=0) and above the best prior
+  skill held fixed, with at most 2 unscheduled resets per 100 trials.
+# Held-out pairs, written here on 2026-12-19 before any run of this experiment and never used to choose settings,
+# one of each kind: a new combination of a seen object and a seen container (cube_on_plate), an object never seen
+# in the prior data (cyan_stone_in_box) and a container never seen in it (duck_in_pot). None of them was used by an
+# earlier experiment (lego_in_pot, duck_in_box, teddy_in_bowl, cube_in_basket, mug_in_bowl). Settings are chosen
+# on lego_in_pot and duck_in_box only.
+targets: [cube_on_plate, cyan_stone_in_box, duck_in_pot]
+seeds: [0, 1, 2]
+# 600 trials, a person's reset every 80, 50 evaluation episodes per direction (the scales' long_online section;
+# the evaluation layouts differ per seed: practice.evaluation_layouts)
+protocol: long_online
+methods:
+  cem_alone: {label: CEM alone, policy: prior, finetune: {updates_per_trajectory: 0}}
+  paper: {label: "ARIEL, --preset=paper", policy: prior, finetune: {preset: paper}}
+  default: {label: "ARIEL, today's default", policy: prior}
+  # RLPD's critics (LayerNorm, 10 critics, the target from 2 drawn per update, the actor on their mean),
+  # symmetric batches and an update-to-data ratio of 4 (160 updates per 40-step trial)
+  rlpd:
+    label: RLPD critics, UTD 4
+    policy: prior
+    train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
+            policy.advantage_reduce: mean}
+    finetune: {prior_fraction: 0.5, updates_per_trajectory: 160}
+  # the offline critic calibrated by Cal-QL, kept calibrated online
+  calql:
+    label: Cal-QL critics
+    policy: prior
+    train: {policy.calql_alpha: 1.0}
