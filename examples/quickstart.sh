@@ -7,8 +7,11 @@
 #   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings; the
 #      training trials act with the mean action, --explore=false: with this short offline phase the sampled
 #      actions succeed too rarely for CEM to refit, benchmarks/RESULTS.md "quickstart"),
-#   4. print the before/after table: episodic success of the target task and its reset task, 50 episodes per
-#      direction from fresh layouts, with standard errors.
+#   4. beside it, the same online run with no gradient updates (CEM alone, run in parallel) and the offline
+#      policy with each forward prior task vector held fixed (the best prior skill in hindsight), then
+#   5. print the before/after table with those rows: episodic success of the target task and its reset task, 50
+#      episodes per direction from fresh layouts, with binomial standard errors; what the updates added is
+#      their row minus CEM alone's.
 # Everything lands in outputs/quickstart/ (removed first; QUICK_OUT moves it). Set QUICK_* to scale it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -37,10 +40,23 @@ echo "== 2/3 offline phase: lerobot-train --policy.type=ariel ($STEPS steps at b
   > "$OUT/train.log" 2>&1 || { tail -n 20 "$OUT/train.log"; exit 1; }
 echo "trained: $OUT/offline/checkpoints/last/pretrained_model (log: $OUT/train.log)"
 
-echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40)"
-.venv/bin/ariel-finetune --policy.path="$OUT/offline/checkpoints/last/pretrained_model" --env.type=ariel_widowx \
-  --env.task="$TARGET" --prior.root="$OUT/prior" --output_dir="$OUT/finetune" --total_trials="$TRIALS" \
-  --external_reset_every=40 --warmup_trajectories=20 --updates_per_trajectory=10 --explore=false \
-  --eval_every=100 --eval_episodes="$EPISODES"
+echo "== 3/3 online phase: ariel-finetune on $TARGET ($TRIALS trials, external reset every 40), and CEM alone beside it"
+POLICY="$OUT/offline/checkpoints/last/pretrained_model"
+online() {  # the quickstart's online settings; extra flags go on
+  .venv/bin/ariel-finetune --policy.path="$POLICY" --env.type=ariel_widowx --env.task="$TARGET" \
+    --prior.root="$OUT/prior" --total_trials="$TRIALS" --external_reset_every=40 --warmup_trajectories=20 \
+    --updates_per_trajectory=10 --explore=false --eval_every=100 --eval_episodes="$EPISODES" "$@"
+}
+# CEM alone (the same seed, so the same trials until the first update and the same evaluation layouts) on one core
+OMP_NUM_THREADS=1 online --output_dir="$OUT/finetune_cem_alone" --updates_per_trajectory=0 > "$OUT/cem_alone.log" 2>&1 &
+cem_pid=$!
+online --output_dir="$OUT/finetune"
+wait "$cem_pid" || { tail -n 20 "$OUT/cem_alone.log"; exit 1; }
+echo "== the best prior skill: the offline policy with each forward prior task vector held fixed"
+.venv/bin/python experiments/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" --task "$TARGET" \
+  --episodes "$EPISODES" --vectors own --seed 0 --json "$OUT/prior_skills.json" > "$OUT/prior_skills.log" 2>&1 \
+  || { tail -n 20 "$OUT/prior_skills.log"; exit 1; }
+.venv/bin/python experiments/compare_runs.py --run "$OUT/finetune" --cem_run "$OUT/finetune_cem_alone" \
+  --prior_skills "$OUT/prior_skills.json"
 
 echo "done in $(( ($(date +%s) - start) / 60 )) min; plots: $OUT/finetune/success.png, $OUT/finetune/interventions.png"

@@ -31,9 +31,10 @@ def main():
     ap.add_argument("--directions", default="forward,backward", help="which controllers to run")
     ap.add_argument(
         "--vectors",
-        choices=["all", "forward", "backward"],
+        choices=["all", "forward", "backward", "own"],
         default="all",
-        help="which prior task vectors to run (by the direction of their prior task)",
+        help="which prior task vectors to run (by the direction of their prior task); own: every vector, each in "
+        "its own direction only (forward vectors on the target, backward ones on the reset task)",
     )
     ap.add_argument("--seed", type=int, default=0,
                     help="the run's --seed: its evaluation layouts are used; also the mixture rows' z draws")
@@ -60,21 +61,24 @@ def main():
         ft = Finetuner(cfg)
         ft.policy.eval()
 
-        def fixed(z: np.ndarray) -> dict:
-            """Every episode of both directions with the task vector ``z``, mean action (the same layouts)."""
+        def fixed(z: np.ndarray, dirs: tuple[str, ...]) -> dict:
+            """Every episode of ``dirs`` with the task vector ``z``, mean action (the same layouts)."""
             with ft.actors.acting():
                 result = evaluate(ft.eval_env, lambda d: (lambda obs: ft.act(obs, z, explore=False)), args.episodes,
-                                  cfg.trajectory_length, directions, evaluation_layouts(args.seed))  # fmt: skip
-            return {d: result[f"{d}_success"] for d in directions}
+                                  cfg.trajectory_length, dirs, evaluation_layouts(args.seed))  # fmt: skip
+            return {d: result[f"{d}_success"] for d in dirs}
 
         initial = ft.evaluate(directions)  # z drawn per episode from the initial mixtures, as the run evaluates
         rows = [("the initial mixtures (ariel-finetune's start)", {d: initial[f"{d}_success"] for d in directions})]
         eye = np.eye(ft.z_dim, dtype=np.float32)
         kinds = list(ft.policy.config.task_directions) or [None] * len(ft.tasks)
         for i, task in enumerate(ft.tasks):
-            if args.vectors != "all" and kinds[i] not in (None, args.vectors):
+            if args.vectors not in ("all", "own") and kinds[i] not in (None, args.vectors):
                 continue
-            rows.append((task, fixed(eye[i])))
+            dirs = directions if args.vectors != "own" else tuple(d for d in directions if d == kinds[i])
+            if not dirs:
+                continue
+            rows.append((task, fixed(eye[i], dirs)))
             print(f"  {task}: " + ", ".join(f"{d} {s:.2f}" for d, s in rows[-1][1].items()), flush=True)
         ft.env.close()
         ft.eval_env.close()
@@ -86,14 +90,16 @@ def main():
     print("| task vector | " + " | ".join(directions) + " |")
     print("|---|" + "---:|" * len(directions))
     for name, res in rows:
-        print(f"| {name} | " + " | ".join(f"{res[d]:.2f}" for d in directions) + " |")
-    for d in directions if len(rows) > 1 else ():
-        best = max(rows[1:], key=lambda r: r[1][d])
-        print(f"best prior task vector, {d}: {best[0]} ({best[1][d]:.2f})")
+        print(f"| {name} | " + " | ".join(f"{res[d]:.2f}" if d in res else "-" for d in directions) + " |")
+    best = {}
+    for d in directions:
+        ran = [r for r in rows[1:] if d in r[1]]
+        if ran:
+            best[d] = max(ran, key=lambda r: r[1][d])
+            print(f"best prior task vector, {d}: {best[d][0]} ({best[d][1][d]:.2f})")
     if args.json is not None:
         import json
 
-        best = {d: max(rows[1:], key=lambda r: r[1][d]) for d in directions} if len(rows) > 1 else {}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "task": args.task, "episodes": args.episodes, "rows": [{"vector": n, **r} for n, r in rows],

@@ -116,8 +116,9 @@ def estimates(policy, pre, table: dict, obs_keys: list[str]) -> dict:
     return {"q": np.concatenate(q), "v": np.concatenate(v), "mean": np.concatenate(mean)}
 
 
-def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, offline_mean) -> dict:
-    """The figures of one policy on the frames ``sel``."""
+def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, offline_mean, seen: int = 0) -> dict:
+    """The figures of one policy on the frames ``sel``; ``seen``: the trials the policy was trained on (the
+    first-step AUC is measured on the later ones only, out of sample)."""
     import numpy as np
     from sklearn.metrics import roc_auc_score
 
@@ -134,6 +135,9 @@ def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, of
         frac = won[idx].mean()
         if 0 < frac < 1:
             shares.append(w[won[idx]].sum() / frac)
+    # each later trial's first frame: can Q tell, before acting, which z will succeed on a trial it never saw?
+    first = sel & (table["step"] == 0) & (table["trial"] >= seen)
+    won0 = table["success"][first].astype(bool)
     drift = np.linalg.norm(est["mean"][sel] - offline_mean[sel], axis=1)
     return {
         "frames": int(sel.sum()),
@@ -142,6 +146,8 @@ def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, of
         "bias": float((q - mc).mean()),
         "q_mc_corr": float(np.corrcoef(q, mc)[0, 1]) if q.std() > 0 and mc.std() > 0 else float("nan"),
         "q_success_auc": float(roc_auc_score(won, q)) if both else float("nan"),
+        "start_q_success_auc": float(roc_auc_score(won0, est["q"][first])) if 0 < won0.sum() < len(won0)
+        else float("nan"),
         "advantage_success_auc": float(roc_auc_score(won, adv)) if both else float("nan"),
         "advantage_success": float(adv[won].mean()) if won.any() else float("nan"),
         "advantage_failure": float(adv[~won].mean()) if (~won).any() else float("nan"),
@@ -197,6 +203,7 @@ def plot(rows: list[dict], curves: dict, out: Path) -> None:
     names = [r["policy"] for r in rows]
     b.plot(names, [r["advantage_success_auc"] for r in rows], marker="o", label="advantage AUC")
     b.plot(names, [r["q_success_auc"] for r in rows], marker="s", label="Q AUC")
+    b.plot(names, [r["start_q_success_auc"] for r in rows], marker="^", label="Q AUC, first step of trials after the checkpoint")
     b.axhline(0.5, color="k", ls=":", lw=1)
     b.set(ylim=(0.3, 1.0), ylabel="ROC AUC: successful vs failed trials' frames", title="what tells success apart")
     b.tick_params(axis="x", rotation=45, labelsize=7)
@@ -244,18 +251,22 @@ def main():
     offline_est = estimates(offline, pre, table, obs_keys)
     rng = np.random.default_rng(args.seed)
     rows, curves = [], {}
-    bins = np.quantile(table["mc_return"], np.linspace(0, 1, 11))
+    fwd = ~table["backward"]
+    # calibration bins: the frames with no reward ahead, then deciles of the rest (most frames have none)
+    positive = table["mc_return"][fwd][table["mc_return"][fwd] > 0]
+    edges = np.unique(np.quantile(positive, np.linspace(0, 1, 11))) if len(positive) else np.zeros(1)
+    which = np.where(table["mc_return"][fwd] > 0, 1 + np.clip(np.searchsorted(edges, table["mc_return"][fwd],
+                                                                               side="right") - 1, 0, 9), 0)  # fmt: skip
     for name, path in policies:
         policy, pre = (offline, pre) if name == "offline" else load_policy(path)
         est = offline_est if name == "offline" else estimates(policy, pre, table, obs_keys)
         for direction, sel in (("forward", ~table["backward"]), ("backward", table["backward"])):
             if sel.sum() == 0:
                 continue
+            seen = 0 if name == "offline" else int(name.split()[-1])
             rows.append({"policy": name, "direction": direction,
                          **signal(est, table, sel, policy.config.beta, policy.config.clip_score, rng,
-                                  offline_est["mean"])})  # fmt: skip
-        fwd = ~table["backward"]
-        which = np.clip(np.digitize(table["mc_return"][fwd], bins[1:-1]), 0, len(bins) - 2)
+                                  offline_est["mean"], seen)})  # fmt: skip
         mc_b = [float(table["mc_return"][fwd][which == b].mean()) for b in np.unique(which)]
         q_b = [float(est["q"][fwd][which == b].mean()) for b in np.unique(which)]
         curves[name] = (mc_b, q_b)
@@ -263,12 +274,13 @@ def main():
     won = table["success"]
     print(f"\nonline data: {int(table['trial'].max()) + 1} trials, {len(won)} frames, "
           f"{won[~table['backward']].mean():.2f} of forward frames in successful trials")  # fmt: skip
-    print("\n| policy | direction | Q | MC return | Q - MC | corr(Q, MC) | Q AUC | advantage AUC | A success / fail "
-          "| weight lift | actor drift |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("\n| policy | direction | Q | MC return | Q - MC | corr(Q, MC) | Q AUC | Q AUC, first step | advantage AUC "
+          "| A success / fail | weight lift | actor drift |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['policy']} | {r['direction']} | {r['q']:.2f} | {r['mc_return']:.2f} | {r['bias']:+.2f} | "
-              f"{r['q_mc_corr']:.2f} | {r['q_success_auc']:.2f} | {r['advantage_success_auc']:.2f} | "
+              f"{r['q_mc_corr']:.2f} | {r['q_success_auc']:.2f} | {r['start_q_success_auc']:.2f} | "
+              f"{r['advantage_success_auc']:.2f} | "
               f"{r['advantage_success']:+.3f} / {r['advantage_failure']:+.3f} | {r['weight_lift']:.2f} | "
               f"{r['actor_drift']:.3f} |")  # fmt: skip
     plot([r for r in rows if r["direction"] == "forward"], curves, out)

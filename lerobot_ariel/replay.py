@@ -105,6 +105,26 @@ def returns_to_go(reward: np.ndarray, has_next: np.ndarray, gamma: float, horizo
     return out.astype(np.float32)
 
 
+def dataset_returns(root: str | Path, gamma: float, horizon: int) -> np.ndarray:
+    """``returns_to_go`` of every frame of a local LeRobotDataset, as an array indexed by the frames' global
+    ``index`` (what lerobot-train's batches carry): read from its reward and episode columns alone."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(Path(root, "data").glob("*/*.parquet"))
+    if not files:
+        raise ValueError(f"{root}: no data files under data/")
+    table = _in_index_order(pa.concat_tables([pq.read_table(f, columns=["index", "episode_index", REWARD])
+                                              for f in files]))  # fmt: skip
+    episode = np.asarray(table.column("episode_index"))
+    index = np.asarray(table.column("index"))
+    rtg = returns_to_go(column_array(table, REWARD).reshape(-1), np.r_[episode[1:] == episode[:-1], False], gamma,
+                        horizon)  # fmt: skip
+    out = np.zeros(int(index.max()) + 1, np.float32)
+    out[index] = rtg
+    return out
+
+
 def _decode(column) -> np.ndarray:
     """PNG/JPEG bytes (an arrow struct column of {bytes, path}) -> (N, H, W, 3) uint8 RGB."""
     blobs = column.combine_chunks().field("bytes").to_pylist()

@@ -385,29 +385,25 @@ def test_a_critic_ensemble_with_layer_norm_and_a_random_target_subset(tmp_path):
         assert torch.equal(a, b)
 
 
-def test_calql_reads_the_rewards_ahead_and_floors_by_their_return():
-    from lerobot_ariel.policies.ariel import awac_losses as L
-
-    cfg = _config("mlp", calql_alpha=1.0, calql_horizon=5)
-    assert cfg.reward_delta_indices == [0, 1, 2, 3, 4] and _config("mlp").reward_delta_indices is None
-    policy = ARIELPolicy(cfg)
-    batch = _batch(b=4)
-    # lerobot-train's layout with reward delta indices: (B, H) rewards and their padding past the episode's end
-    batch["next.reward"] = torch.tensor([[0.0, 0, 1, 1, 1], [1, 1, 1, 0, 0], [0, 0, 0, 0, 0], [1, 1, 1, 1, 1]])
-    batch["next.reward_is_pad"] = torch.tensor([[0, 0, 0, 0, 0], [0, 0, 1, 1, 1], [0] * 5, [0, 0, 0, 0, 1]]).bool()
-    reward, mc = policy._rewards(batch)
-    g = 0.9666
-    torch.testing.assert_close(reward, torch.tensor([0.0, 1.0, 0.0, 1.0]))
-    torch.testing.assert_close(mc, torch.tensor([g**2 + g**3 + g**4, 1 + g, 0.0, 1 + g + g**2 + g**3]))
-    loss, info = policy.forward(batch)
+def test_calql_takes_each_frames_monte_carlo_return_from_the_batch_or_the_datasets_table():
+    policy = ARIELPolicy(_config("mlp", calql_alpha=1.0, calql_horizon=5))
+    assert policy.mc_return_table is None  # made without a dataset: online batches bring their own returns
+    b = _batch(b=4)
+    b["mc_return"] = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    reward, mc = policy._rewards(b)
+    torch.testing.assert_close(mc, b["mc_return"])
+    torch.testing.assert_close(reward, b["next.reward"])
+    loss, info = policy.forward(b)
     assert torch.isfinite(loss) and info["calql_penalty"] != 0.0
-    # an online batch carries each frame's return itself
-    b2 = _batch(b=4)
-    b2["mc_return"] = torch.tensor([1.0, 2.0, 3.0, 4.0])
-    torch.testing.assert_close(policy._rewards(b2)[1], b2["mc_return"])
+    # under lerobot-train: the table read from the dataset, at the batch's global frame index
+    policy.mc_return_table = torch.tensor([0.0, 0.5, 1.5, 2.5, 9.0])
+    b2 = _batch(b=3)
+    b2["index"] = torch.tensor([4, 0, 2])
+    torch.testing.assert_close(policy._rewards(b2)[1], torch.tensor([9.0, 0.0, 1.5]))
+    assert "mc_return_table" not in policy.state_dict()  # data, not weights: checkpoints stay as they were
+    policy.mc_return_table = None
     with pytest.raises(ARIELConfigError, match="Monte-Carlo return"):
         policy.forward(_batch(b=4))
-    assert L.discounted_returns(batch["next.reward"], ~batch["next.reward_is_pad"], g).shape == (4,)
 
 
 def test_calql_keeps_q_of_untaken_actions_below_the_data_actions():

@@ -127,15 +127,10 @@ def test_ensemble_target_critic_loss_and_advantage():
     torch.testing.assert_close(ensemble_advantage(q, v, "mean"), torch.tensor([2 / 3, 4 / 3]))
 
 
-def test_discounted_returns_and_returns_to_go_stop_at_the_episode_end():
-    from lerobot_ariel.policies.ariel.awac_losses import discounted_returns
+def test_returns_to_go_stop_at_the_episode_end_and_the_horizon():
     from lerobot_ariel.replay import returns_to_go
 
-    rewards = torch.tensor([[0.0, 1.0, 1.0], [1.0, 1.0, 0.0]])
-    valid = torch.tensor([[True, True, True], [True, False, False]])
-    # 0 + 0.5 * 1 + 0.25 * 1 = 0.75 ; 1 (the rest is past the episode's end)
-    torch.testing.assert_close(discounted_returns(rewards, valid, 0.5), torch.tensor([0.75, 1.0]))
-    # two episodes, frames 0-2 and 3-4
+    # two episodes, frames 0-2 and 3-4: 0 + 0.5 * 1 = 0.5 at horizon 2, 0 + 0.5 + 0.25 = 0.75 beyond
     reward, has_next = [0.0, 1.0, 1.0, 0.0, 1.0], [True, True, False, True, False]
     np_close = pytest.approx
     assert returns_to_go(reward, has_next, 0.5, 2).tolist() == np_close([0.5, 1.5, 1.0, 0.5, 1.0])

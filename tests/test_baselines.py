@@ -146,3 +146,16 @@ def test_save_at_keeps_checkpoints_between_evaluations(offline, tmp_path):
     kept = sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir() if p.is_dir())
     assert kept == ["000003", "000004", "000006"]
     assert np.isfinite(json.loads((tmp_path / "run" / "summary.json").read_text())["wall_s"])
+
+
+def test_a_policy_flag_that_reshapes_the_networks_is_refused_in_one_line(offline, tmp_path):
+    """The critic ensemble and Cal-QL are the offline policy's: ariel-finetune cannot add critics to a checkpoint."""
+    from lerobot_ariel.online.config import FinetuneConfig, FinetuneError
+
+    prior, policy_dir = offline
+    cfg = FinetuneConfig.build(policy_dir, "duck_in_box", tmp_path / "a", prior_root=prior, policy={"calql_alpha": 1.0,
+                               "target_subset": 2, "num_critics": 2})  # fmt: skip
+    assert cfg.policy.calql_alpha == 1.0 and cfg.policy.target_subset == 2  # losses, not shapes: allowed
+    for key, value in (("num_critics", 10), ("critic_layer_norm", "true"), ("mlp_hidden_dims", "[64,64]")):
+        with pytest.raises(FinetuneError, match=rf"^--policy\.{key}=.* changes the networks .* train the offline"):
+            FinetuneConfig.build(policy_dir, "duck_in_box", tmp_path / "b", policy={key: value})

@@ -44,3 +44,21 @@ def test_per_task_and_meta_batch_sampling(dataset):
     mb = store.sample_meta_batch(8, 16, rng)
     assert mb["observation.images.top"].shape == (128, 48, 48, 3) and mb["action"].shape == (128, 7)
     assert not np.any(np.isin(store.task_indices(0), [6, 13, 20, 27]))
+
+
+def test_monte_carlo_returns_of_the_store_and_of_the_dataset_table_agree(dataset):
+    """Cal-QL's floor: the store's per-frame returns (ariel-finetune's prior batches) and the table the policy
+    reads from the dataset under lerobot-train are the same numbers, each computed within its episode."""
+    from lerobot_ariel.replay import dataset_returns, returns_to_go
+
+    root, ds = dataset
+    store = load_transition_store(root, "local/replay").with_returns(0.9, 5)
+    table = dataset_returns(root, 0.9, 5)
+    np.testing.assert_allclose(store.mc_return, table[np.arange(len(store))], rtol=1e-6)
+    ep = store.reward[:7].astype(float)
+    by_hand = [sum(0.9**k * ep[t + k] for k in range(min(5, 7 - t))) for t in range(7)]
+    np.testing.assert_allclose(table[:7], by_hand, rtol=1e-6)
+    np.testing.assert_allclose(returns_to_go(store.reward, store.has_next, 0.9, 5), store.mc_return)
+    batch = store.gather(np.array([2, 9]))
+    np.testing.assert_allclose(batch["mc_return"], store.mc_return[[2, 9]])
+    assert int(ds[9]["index"]) == 9  # lerobot-train's batches carry the frame's global index

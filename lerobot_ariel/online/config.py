@@ -40,6 +40,9 @@ METHODS = ("ariel", "fixed_task", "r3l")
 # on by default, off with --preset=paper (the paper's algorithm as written). An explicit flag wins.
 PRESETS = {"default": {"actor_anchor": 1.0, "actor_ema": 0.005}, "paper": {"actor_anchor": 0.0, "actor_ema": 0.0}}
 ROBOT_TYPES = ("widowx", "widowx_sim")
+# ariel policy fields that shape the networks: fixed by the offline checkpoint's weights
+ARCHITECTURE = ("encoder", "num_critics", "critic_layer_norm", "mlp_hidden_dims", "hidden_dims", "conv_channels",
+                "pool_sizes", "image_size", "use_robot_state")  # fmt: skip
 
 
 @dataclass
@@ -147,9 +150,19 @@ class FinetuneConfig:
                 raise FinetuneError(msg)
 
     def load_policy(self, path: str | Path, overrides: list[str] | None = None) -> None:
-        """The offline policy's config from ``path``, with ``--policy.x=y`` style ``overrides``."""
+        """The offline policy's config from ``path``, with ``--policy.x=y`` style ``overrides``; an override of
+        the networks' shape (which the checkpoint's weights fix) is refused in one line."""
         self.policy = PreTrainedConfig.from_pretrained(path, cli_overrides=overrides or [])
         self.policy.pretrained_path = Path(path)
+        if overrides:
+            trained = PreTrainedConfig.from_pretrained(path)
+            for key in ARCHITECTURE:
+                if getattr(trained, key, None) != getattr(self.policy, key, None):
+                    raise FinetuneError(
+                        f"--policy.{key}={getattr(self.policy, key)} changes the networks {path} was trained with "
+                        f"({key}={getattr(trained, key)}): train the offline policy with it (lerobot-train "
+                        f"--policy.{key}=...), then fine-tune that checkpoint"
+                    )
 
     @classmethod
     def build(

@@ -136,14 +136,6 @@ def ensemble_advantage(q_data: torch.Tensor, q_mean: torch.Tensor, reduce: str =
 
 
 # ---- Cal-QL --------------------------------------------------------------------------------------------
-def discounted_returns(rewards: torch.Tensor, valid: torch.Tensor, gamma: float) -> torch.Tensor:
-    """Monte-Carlo return of each row's reward sequence (B, H): sum_k gamma^k r_k over the steps that are
-    still in the row's trajectory (``valid``), truncated there: a lower bound of the behaviour's return for
-    rewards >= 0."""
-    discounts = gamma ** torch.arange(rewards.shape[-1], dtype=rewards.dtype, device=rewards.device)
-    return (rewards * valid.to(rewards.dtype) * discounts).sum(-1)
-
-
 def calql_penalty(
     q_data: torch.Tensor,
     q_random: torch.Tensor,

@@ -92,8 +92,8 @@ class ARIELConfig(PreTrainedConfig):
     advantage_reduce: str = "min"
     # Cal-QL (not in the paper): calql_alpha times the conservative penalty (each critic's logsumexp over
     # calql_actions uniform and calql_actions actor-sampled actions minus its Q of the data action), the
-    # actor-sampled actions' values floored by the data's Monte-Carlo return over calql_horizon steps
-    # (lerobot-train reads the rewards that far ahead through the reward's delta indices); 0 turns it off.
+    # actor-sampled actions' values floored by the data's Monte-Carlo return over calql_horizon steps (under
+    # lerobot-train read once from the dataset's rewards when the policy is made); 0 turns it off.
     calql_alpha: float = 0.0
     calql_actions: int = 4
     calql_horizon: int = 40
@@ -170,9 +170,8 @@ class ARIELConfig(PreTrainedConfig):
         return None
 
     @property
-    def reward_delta_indices(self) -> list[int] | None:
-        # Cal-QL's Monte-Carlo floor needs the rewards ahead of each frame (truncated at its episode's end)
-        return list(range(self.calql_horizon)) if self.calql_alpha else None
+    def reward_delta_indices(self) -> None:
+        return None
 
     def get_optimizer_preset(self) -> AdamConfig:
         # One Adam over two parameter groups (see ARIELPolicy.get_optim_params): lerobot-train steps a

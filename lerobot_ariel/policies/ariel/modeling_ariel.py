@@ -75,6 +75,9 @@ class ARIELPolicy(PreTrainedPolicy):
             setattr(self, name, self._observation_net(flat_dim + self.action_dim, 1, 1e-4, config.critic_layer_norm))
         for name in self.critic_names:
             setattr(self, f"{name}_target", copy.deepcopy(getattr(self, name)).requires_grad_(False))
+        # Cal-QL under lerobot-train: every frame's Monte-Carlo return, looked up by the batch's frame index (one
+        # read of the dataset's rewards; a delta-index query of the rewards ahead costs ~8 ms per sample on 2 cores)
+        self.register_buffer("mc_return_table", self._dataset_returns(dataset_meta), persistent=False)
 
     def _observation_net(self, flat_dim: int, out_dim: int, init_scale: float, layer_norm: bool = False):
         cfg = self.config
@@ -268,20 +271,25 @@ class ARIELPolicy(PreTrainedPolicy):
         flags = [torch.isfinite(batch[k]).all() for k in keys]
         return keys, torch.stack(flags).float() if flags else torch.ones(0)
 
-    def _rewards(self, batch: dict) -> tuple[Tensor, Tensor | None]:
-        """(r of each transition (B,), its Monte-Carlo return (B,) or None when the batch has no way to it).
+    def _dataset_returns(self, meta) -> Tensor | None:
+        cfg = self.config
+        root = getattr(meta, "root", None)
+        if not cfg.calql_alpha or root is None:
+            return None
+        from ...replay import dataset_returns
 
-        The return is the batch's ``mc_return`` (the online buffer's and the prior store's, per frame) or, from
-        lerobot-train with Cal-QL's reward delta indices, the discounted sum of the rewards ahead (B, H) up to
-        the episode's end (``next.reward_is_pad``)."""
-        rewards = batch[REWARD].float()
+        return torch.from_numpy(dataset_returns(root, cfg.discount, cfg.calql_horizon))
+
+    def _rewards(self, batch: dict) -> tuple[Tensor, Tensor | None]:
+        """(r of each transition (B,), its Monte-Carlo return (B,) or None when the batch has no way to it): the
+        batch's ``mc_return`` (the online buffer's and the prior store's) or, under lerobot-train, the table
+        read from the training dataset, at the batch's frame ``index``."""
+        reward = batch[REWARD].reshape(-1).float()
         if "mc_return" in batch:
-            return rewards.reshape(len(rewards), -1)[:, 0], batch["mc_return"].reshape(-1).float()
-        if rewards.dim() == 2 and rewards.shape[1] > 1:  # (B, H): the rewards ahead through delta indices
-            pad = batch.get(f"{REWARD}_is_pad")
-            valid = torch.ones_like(rewards, dtype=torch.bool) if pad is None else ~pad.bool()
-            return rewards[:, 0], L.discounted_returns(rewards, valid, self.config.discount)
-        return rewards.reshape(-1), None
+            return reward, batch["mc_return"].reshape(-1).float()
+        if self.mc_return_table is not None and "index" in batch:
+            return reward, self.mc_return_table[batch["index"].reshape(-1).long()]
+        return reward, None
 
     def _calql_penalty(self, feats: list, flat: Tensor, q_data: Tensor, mc_return: Tensor | None, mean: Tensor,
                        log_std: Tensor) -> Tensor:  # fmt: skip
@@ -290,8 +298,8 @@ class ARIELPolicy(PreTrainedPolicy):
         cfg = self.config
         if mc_return is None:
             raise ARIELConfigError(
-                "policy.calql_alpha > 0 needs each frame's Monte-Carlo return: lerobot-train reads it through the "
-                "reward's delta indices; an online batch needs 'mc_return' (ariel-finetune adds it)"
+                "policy.calql_alpha > 0 needs each frame's Monte-Carlo return: train with lerobot-train on a local "
+                "dataset (the policy reads it from the rewards), or give the batch 'mc_return' (ariel-finetune does)"
             )
         b, k, a = flat.shape[0], cfg.calql_actions, self.action_dim
         with torch.no_grad():
