@@ -203,9 +203,10 @@ def plot(rows: list[dict], curves: dict, out: Path) -> None:
     names = [r["policy"] for r in rows]
     b.plot(names, [r["advantage_success_auc"] for r in rows], marker="o", label="advantage AUC")
     b.plot(names, [r["q_success_auc"] for r in rows], marker="s", label="Q AUC")
-    b.plot(names, [r["start_q_success_auc"] for r in rows], marker="^", label="Q AUC, first step of trials after the checkpoint")
+    b.plot(names, [r["start_q_success_auc"] for r in rows], marker="^",
+           label="Q AUC, first step of trials after the checkpoint")
     b.axhline(0.5, color="k", ls=":", lw=1)
-    b.set(ylim=(0.3, 1.0), ylabel="ROC AUC: successful vs failed trials' frames", title="what tells success apart")
+    b.set(ylim=(0.0, 1.0), ylabel="ROC AUC: successful vs failed trials' frames", title="what tells success apart")
     b.tick_params(axis="x", rotation=45, labelsize=7)
     b.legend(fontsize=7)
     fig.tight_layout()
