@@ -220,7 +220,10 @@ class Finetuner:
             parts = [self.buffer.sample(online_batch, self.rng, where=where)] if online_batch else []
             if self.prior_batch:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
-            batch = self.pre(to_policy_batch(parts, self.obs_keys, next_columns=columns))
+            raw = to_policy_batch(parts, self.obs_keys, next_columns=columns)
+            batch = self.pre(raw)
+            if "mc_return" in raw:  # Cal-QL's floor: LeRobot's processors pass on only the keys they know
+                batch["mc_return"] = raw["mc_return"].to(batch[REWARD].device)
             loss, info = self.policy.forward(batch, anchor=self.actors.anchor, anchor_weight=cfg.actor_anchor)
             self.optimizer.zero_grad()
             loss.backward()
@@ -232,7 +235,7 @@ class Finetuner:
             if self.perturbation is not None:
                 info["perturbation_novelty"] = self._train_perturbation()
             self.state.updates += 1
-        keys = ("critic_loss", "policy_loss", "q1", "advantage", "perturbation_novelty")
+        keys = ("critic_loss", "policy_loss", "q1", "advantage", "perturbation_novelty", "calql_penalty")
         return {k: info[k] for k in keys if k in info}
 
     def _train_perturbation(self) -> float:
