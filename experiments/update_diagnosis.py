@@ -61,7 +61,7 @@ def frame_table(trajs: list[dict], obs_keys: list[str], gamma: float) -> dict:
 
     from lerobot_ariel.replay import returns_to_go
 
-    cols = {k: [] for k in [*obs_keys, "action", "z", "trial", "backward", "success", "step", "mc_return"]}
+    cols = {k: [] for k in [*obs_keys, "action", "z", "trial", "backward", "success", "step", "mc_return", "reward"]}
     for i, t in enumerate(trajs):
         f = t["frames"]
         n = len(f["action"])
@@ -73,7 +73,8 @@ def frame_table(trajs: list[dict], obs_keys: list[str], gamma: float) -> dict:
         cols["success"].append(np.full(n, t["success"]))
         cols["step"].append(np.arange(n))
         has_next = np.r_[np.ones(n - 1, bool), False]
-        cols["mc_return"].append(returns_to_go(np.asarray(f["next.reward"]).reshape(-1), has_next, gamma, n))
+        cols["reward"].append(np.asarray(f["next.reward"], np.float32).reshape(-1))
+        cols["mc_return"].append(returns_to_go(cols["reward"][-1], has_next, gamma, n))
     return {k: np.concatenate(v) for k, v in cols.items()}
 
 
@@ -116,13 +117,21 @@ def estimates(policy, pre, table: dict, obs_keys: list[str]) -> dict:
     return {"q": np.concatenate(q), "v": np.concatenate(v), "mean": np.concatenate(mean)}
 
 
-def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, offline_mean, seen: int = 0) -> dict:
+def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, offline_mean, seen: int = 0,
+           gamma: float = 0.9666) -> dict:
     """The figures of one policy on the frames ``sel``; ``seen``: the trials the policy was trained on (the
     first-step AUC is measured on the later ones only, out of sample)."""
     import numpy as np
     from sklearn.metrics import roc_auc_score
 
     q, mc, adv = est["q"][sel], table["mc_return"][sel], (est["q"] - est["v"])[sel]
+    # the one-step TD advantage r + gamma V(s') - V(s), with V at the actor's mean, within each trial (its
+    # last frame has no s' and is left out), on the unrewarded frames only (a reward alone would tell success
+    # apart): what the critic's sense of progress says of each action
+    nxt = np.r_[table["trial"][1:] == table["trial"][:-1], False]
+    v_next = np.r_[est["v"][1:], 0.0]
+    td = table["reward"] + gamma * v_next - est["v"]
+    td_sel = sel & nxt & (table["reward"] == 0)  # before the reward: progress, not the reward itself
     won = table["success"][sel].astype(bool)
     both = 0 < won.sum() < len(won)
     score = adv if clip is None else np.minimum(adv, clip)
@@ -149,6 +158,8 @@ def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, of
         "start_q_success_auc": float(roc_auc_score(won0, est["q"][first])) if 0 < won0.sum() < len(won0)
         else float("nan"),
         "advantage_success_auc": float(roc_auc_score(won, adv)) if both else float("nan"),
+        "td_advantage_success_auc": float(roc_auc_score(table["success"][td_sel].astype(bool), td[td_sel]))
+        if 0 < table["success"][td_sel].sum() < td_sel.sum() else float("nan"),
         "advantage_success": float(adv[won].mean()) if won.any() else float("nan"),
         "advantage_failure": float(adv[~won].mean()) if (~won).any() else float("nan"),
         "weight_lift": float(np.mean(shares)) if shares else float("nan"),
@@ -202,6 +213,7 @@ def plot(rows: list[dict], curves: dict, out: Path) -> None:
     a.legend(fontsize=7)
     names = [r["policy"] for r in rows]
     b.plot(names, [r["advantage_success_auc"] for r in rows], marker="o", label="advantage AUC")
+    b.plot(names, [r["td_advantage_success_auc"] for r in rows], marker="v", label="TD advantage AUC")
     b.plot(names, [r["q_success_auc"] for r in rows], marker="s", label="Q AUC")
     b.plot(names, [r["start_q_success_auc"] for r in rows], marker="^",
            label="Q AUC, first step of trials after the checkpoint")
@@ -267,7 +279,7 @@ def main():
             seen = 0 if name == "offline" else int(name.split()[-1])
             rows.append({"policy": name, "direction": direction,
                          **signal(est, table, sel, policy.config.beta, policy.config.clip_score, rng,
-                                  offline_est["mean"], seen)})  # fmt: skip
+                                  offline_est["mean"], seen, policy.config.discount)})  # fmt: skip
         mc_b = [float(table["mc_return"][fwd][which == b].mean()) for b in np.unique(which)]
         q_b = [float(est["q"][fwd][which == b].mean()) for b in np.unique(which)]
         curves[name] = (mc_b, q_b)
@@ -281,7 +293,7 @@ def main():
     for r in rows:
         print(f"| {r['policy']} | {r['direction']} | {r['q']:.2f} | {r['mc_return']:.2f} | {r['bias']:+.2f} | "
               f"{r['q_mc_corr']:.2f} | {r['q_success_auc']:.2f} | {r['start_q_success_auc']:.2f} | "
-              f"{r['advantage_success_auc']:.2f} | "
+              f"{r['advantage_success_auc']:.2f} | {r['td_advantage_success_auc']:.2f} | "
               f"{r['advantage_success']:+.3f} / {r['advantage_failure']:+.3f} | {r['weight_lift']:.2f} | "
               f"{r['actor_drift']:.3f} |")  # fmt: skip
     plot([r for r in rows if r["direction"] == "forward"], curves, out)

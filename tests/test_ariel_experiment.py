@@ -20,7 +20,8 @@ from lerobot_ariel.experiments.plan import available
 pytestmark = pytest.mark.timeout(1800)
 
 TOY = ["--scale=toy", "--seeds=[0]", "--targets=[duck_in_box]"]
-EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "sample_efficiency", "transfer_with_demos"]
+EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "online_updates", "sample_efficiency",
+               "transfer_with_demos"]
 
 
 def _loop_trials(run: Path) -> int:
@@ -52,6 +53,8 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         ],
         "backward_controller": ["ARIEL"],
         "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
+        "online_updates": ["CEM alone", "ARIEL, --preset=paper", "ARIEL, today's default", "RLPD critics, UTD 4",
+                           "Cal-QL critics"],
     }
     for name, labels in expect.items():
         text = (root / "reports" / f"{name}.md").read_text()
@@ -76,6 +79,18 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     (small,) = root.glob("data/target_duck_in_box-*")
     episodes = {d: json.loads((d / "meta" / "info.json").read_text())["total_episodes"] for d in (big, small)}
     assert episodes == {big: 6, small: 4}, episodes
+    # online_updates: each new configuration trains an offline policy of its own (a method's train flags) and
+    # fine-tunes it with its own online flags; the others share one prior policy
+    assert configs["rlpd_duck_in_box_seed0"]["prior_fraction"] == 0.5
+    assert configs["rlpd_duck_in_box_seed0"]["updates_per_trajectory"] == 160
+    assert configs["cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0
+    assert configs["paper_duck_in_box_seed0"]["preset"] == "paper"
+    for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
+        policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
+        assert f"offline/prior_{name}-" in str(policy)
+        assert json.loads((policy / "config.json").read_text())[field] == value
+    shared = {Path(configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"]) for m in ("cem_alone", "default")}
+    assert len(shared) == 1
     # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
     assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1
 
@@ -165,6 +180,12 @@ def test_bad_input_is_one_line(tmp_path):
     bad4 = tmp_path / "bad4.yaml"
     bad4.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: target, data: {a: 1}}}\n")
     cases.append(([f"--experiment={bad4}"], "method 'm': data names a section of the scale"))
+    bad5 = tmp_path / "bad5.yaml"
+    bad5.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nprotocol: longest\nmethods: {m: {policy: prior}}\n")
+    cases.append(([f"--experiment={bad5}"], "experiment 'x': protocol: 'longest' is no section of scale 'cpu'"))
+    bad6 = tmp_path / "bad6.yaml"
+    bad6.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: prior, train: [1]}}\n")
+    cases.append(([f"--experiment={bad6}"], "method 'm': train must be a mapping of lerobot-train flags"))
     for i, (args, msg) in enumerate(cases):
         run = run_cli_warm if i else run_cli  # the first as a user runs it, the others forked warm
         res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")

@@ -429,3 +429,32 @@ def test_calql_keeps_q_of_untaken_actions_below_the_data_actions():
         q_other = policy.critic_estimates(untaken)["q"].mean().item()
         gaps[alpha] = q_data - q_other
     assert gaps[5.0] > gaps[0.0] + 0.1, gaps
+
+
+def test_the_td_advantage_weights_actions_by_the_value_they_lead_to(monkeypatch):
+    """--policy.advantage=td: the actor's weights follow r + gamma V(s') - V(s), not Q(s, a) - V(s)."""
+    from lerobot_ariel.policies.ariel import awac_losses as L
+
+    torch.manual_seed(0)
+    policy = ARIELPolicy(_config("mlp", advantage="td", beta=1.0, clip_score=None))
+    batch = _batch(b=8)
+    image, flat = policy._inputs(batch, 0)
+    next_image, next_flat = policy._inputs(batch, 1)
+    with torch.no_grad():
+        mean, _ = policy.actor(None, flat)
+        next_mean, _ = policy.actor(None, next_flat)
+        v = torch.minimum(*[q(None, torch.cat([flat, mean], -1)).squeeze(-1) for q in policy.critics])
+        v2 = torch.minimum(*[q(None, torch.cat([next_flat, next_mean], -1)).squeeze(-1) for q in policy.critics])
+        q_adv = torch.minimum(*[q(None, torch.cat([flat, batch["action"]], -1)).squeeze(-1) for q in policy.critics]) - v
+        expect = torch.where(policy._has_next(batch), batch["next.reward"] + 0.9666 * v2 - v, q_adv)
+    captured, real = {}, L.awac_weights
+
+    def spy(adv, beta, clip):
+        captured["adv"] = adv
+        return real(adv, beta, clip)
+
+    monkeypatch.setattr(L, "awac_weights", spy)
+    policy.forward(batch)
+    torch.testing.assert_close(captured["adv"], expect)
+    with pytest.raises(ARIELConfigError, match="policy.advantage must be one of"):
+        _config("mlp", advantage="gae")

@@ -164,3 +164,13 @@ def test_calql_penalty_floors_the_policy_actions_by_the_monte_carlo_return():
     out = calql_penalty(q_data, q_random, q_policy, torch.zeros(2, 1), None, action_dim=7)
     lse = math.log(2 ** 7 + 1)
     torch.testing.assert_close(out, torch.tensor([lse - 1.5, lse]))
+
+
+def test_td_advantage_is_the_change_in_value_along_the_transition():
+    from lerobot_ariel.policies.ariel.awac_losses import td_advantage
+
+    r, v, v_next = torch.tensor([0.0, 1.0, 0.0]), torch.tensor([2.0, 3.0, 5.0]), torch.tensor([3.0, 2.0, 9.0])
+    fallback = torch.tensor([-7.0, -8.0, -9.0])
+    # 0 + 0.9 * 3 - 2 = 0.7 ; 1 + 0.9 * 2 - 3 = -0.2 ; the third has no s': the Q advantage -9
+    out = td_advantage(r, v, v_next, 0.9, torch.tensor([True, True, False]), fallback)
+    torch.testing.assert_close(out, torch.tensor([0.7, -0.2, -9.0]))

@@ -135,6 +135,13 @@ def ensemble_advantage(q_data: torch.Tensor, q_mean: torch.Tensor, reduce: str =
     return reduce_critics(q_data, reduce) - reduce_critics(q_mean, reduce)
 
 
+def td_advantage(reward: torch.Tensor, v: torch.Tensor, v_next: torch.Tensor, gamma: float, valid: torch.Tensor,
+                 fallback: torch.Tensor) -> torch.Tensor:  # fmt: skip
+    """The one-step advantage r + gamma V(s') - V(s) (AWR's and GAE's at lambda 0) where the transition has an s'
+    (``valid``), ``fallback`` (the Q advantage) where it does not."""
+    return torch.where(valid.bool(), reward + gamma * v_next - v, fallback)
+
+
 # ---- Cal-QL --------------------------------------------------------------------------------------------
 def calql_penalty(
     q_data: torch.Tensor,

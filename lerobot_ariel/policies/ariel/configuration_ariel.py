@@ -23,6 +23,7 @@ from ...errors import ArielError
 NEXT_OBSERVATIONS = ("delta", "columns")
 ENCODERS = ("cnn", "mlp")
 TARGET_REDUCTIONS = ("mean", "min")
+ADVANTAGES = ("q", "td")
 
 
 class ARIELConfigError(ArielError):
@@ -88,6 +89,11 @@ class ARIELConfig(PreTrainedConfig):
     # advantage_reduce. The paper: 2 critics, no LayerNorm, the mean of both targets, the min in the advantage.
     num_critics: int = 2
     critic_layer_norm: bool = False
+    # The actor's advantage: "q", the paper's Q(s, a) - Q(s, mu(s)); "td", the one-step r + gamma V(s') - V(s) with
+    # V(s) = Q(s, mu(s)) (not in the paper; README "What the updates add": on our online data the critics' Q barely
+    # depends on the action, so the paper's advantage tells successful trials' actions from failed ones' no better
+    # than chance, while the change in V along a transition does)
+    advantage: str = "q"
     target_subset: int = 0
     advantage_reduce: str = "min"
     # Cal-QL (not in the paper): calql_alpha times the conservative penalty (each critic's logsumexp over
@@ -123,6 +129,8 @@ class ARIELConfig(PreTrainedConfig):
             raise ARIELConfigError(
                 f"policy.advantage_reduce must be one of {TARGET_REDUCTIONS}, got {self.advantage_reduce!r}"
             )
+        if self.advantage not in ADVANTAGES:
+            raise ARIELConfigError(f"policy.advantage must be one of {ADVANTAGES}, got {self.advantage!r}")
         if self.num_critics < 1:
             raise ARIELConfigError(f"policy.num_critics must be at least 1, got {self.num_critics}")
         if not 0 <= self.target_subset <= self.num_critics:
