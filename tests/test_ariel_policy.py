@@ -445,7 +445,8 @@ def test_the_td_advantage_weights_actions_by_the_value_they_lead_to(monkeypatch)
         next_mean, _ = policy.actor(None, next_flat)
         v = torch.minimum(*[q(None, torch.cat([flat, mean], -1)).squeeze(-1) for q in policy.critics])
         v2 = torch.minimum(*[q(None, torch.cat([next_flat, next_mean], -1)).squeeze(-1) for q in policy.critics])
-        q_adv = torch.minimum(*[q(None, torch.cat([flat, batch["action"]], -1)).squeeze(-1) for q in policy.critics]) - v
+        q_data = [q(None, torch.cat([flat, batch["action"]], -1)).squeeze(-1) for q in policy.critics]
+        q_adv = torch.minimum(*q_data) - v
         expect = torch.where(policy._has_next(batch), batch["next.reward"] + 0.9666 * v2 - v, q_adv)
     captured, real = {}, L.awac_weights
 

@@ -190,8 +190,8 @@ class ARIELPolicy(PreTrainedPolicy):
             if cfg.advantage == "td":
                 next_in = torch.cat([next_flat, next_mean], -1)
                 v_next = torch.stack([q(next_image, next_in).squeeze(-1) for q in self.critics])
-                adv = L.td_advantage(reward, L.reduce_critics(q_mean, cfg.advantage_reduce),
-                                     L.reduce_critics(v_next, cfg.advantage_reduce), cfg.discount, valid, adv)  # fmt: skip
+                v_now, v_next = (L.reduce_critics(v, cfg.advantage_reduce) for v in (q_mean, v_next))
+                adv = L.td_advantage(reward, v_now, v_next, cfg.discount, valid, adv)
             weights, weight_max, weights_sq_sum, n, valid_share, world = self._whole_batch(adv, valid)
         # This shard's part of the whole batch's losses, times the process count as DDP averages the gradients
         # (one process: world = valid_share = 1, the losses as they are).
