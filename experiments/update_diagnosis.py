@@ -13,7 +13,7 @@ run's own online data, measures what AWAC's actor update is driven by:
   those of failed ones (ROC AUC over frames: 0.5 is no information). AWAC's actor is a behaviour clone
   weighted by exp(A / beta), so an advantage AUC near 0.5 means the update cannot favour what succeeded;
 - the AWAC weight mass that successful trials' frames get in batches of online frames, against their share
-  of the frames (1.0: no preference);
+  of the frames (1.0: no preference), with the advantage the policy trains its actor on (``--policy.advantage``);
 - how far the actor's mean action moved from the offline actor's on the online states.
 
     python experiments/update_diagnosis.py --run outputs/ft --cem_run outputs/ft_cem --out outputs/diagnosis
@@ -118,7 +118,7 @@ def estimates(policy, pre, table: dict, obs_keys: list[str]) -> dict:
 
 
 def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, offline_mean, seen: int = 0,
-           gamma: float = 0.9666) -> dict:
+           gamma: float = 0.9666, kind: str = "q") -> dict:
     """The figures of one policy on the frames ``sel``; ``seen``: the trials the policy was trained on (the
     first-step AUC is measured on the later ones only, out of sample)."""
     import numpy as np
@@ -132,12 +132,13 @@ def signal(est: dict, table: dict, sel, beta: float, clip: float | None, rng, of
     v_next = np.r_[est["v"][1:], 0.0]
     td = table["reward"] + gamma * v_next - est["v"]
     td_sel = sel & nxt & (table["reward"] == 0)  # before the reward: progress, not the reward itself
+    used = (np.where(nxt, td, est["q"] - est["v"]) if kind == "td" else est["q"] - est["v"])[sel]  # the actor's
     won = table["success"][sel].astype(bool)
     both = 0 < won.sum() < len(won)
-    score = adv if clip is None else np.minimum(adv, clip)
+    score = used if clip is None else np.minimum(used, clip)
     shares = []
     for _ in range(WEIGHT_DRAWS if both else 0):
-        idx = rng.integers(0, len(adv), min(WEIGHT_BATCH, len(adv)))
+        idx = rng.integers(0, len(used), min(WEIGHT_BATCH, len(used)))
         s = score[idx] / beta
         w = np.exp(s - s.max())
         w /= w.sum()
@@ -279,7 +280,8 @@ def main():
             seen = 0 if name == "offline" else int(name.split()[-1])
             rows.append({"policy": name, "direction": direction,
                          **signal(est, table, sel, policy.config.beta, policy.config.clip_score, rng,
-                                  offline_est["mean"], seen, policy.config.discount)})  # fmt: skip
+                                  offline_est["mean"], seen, policy.config.discount,
+                                  policy.config.advantage)})  # fmt: skip
         mc_b = [float(table["mc_return"][fwd][which == b].mean()) for b in np.unique(which)]
         q_b = [float(est["q"][fwd][which == b].mean()) for b in np.unique(which)]
         curves[name] = (mc_b, q_b)

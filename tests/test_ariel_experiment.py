@@ -54,7 +54,7 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         "backward_controller": ["ARIEL"],
         "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
         "online_updates": ["CEM alone", "ARIEL, --preset=paper", "ARIEL, today's default", "RLPD critics, UTD 4",
-                           "Cal-QL critics"],
+                           "RLPD critics, 10 updates per trial", "Cal-QL critics", "ARIEL, --policy.advantage=td"],
     }
     for name, labels in expect.items():
         text = (root / "reports" / f"{name}.md").read_text()
@@ -85,11 +85,13 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert configs["rlpd_duck_in_box_seed0"]["updates_per_trajectory"] == 160
     assert configs["cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0
     assert configs["paper_duck_in_box_seed0"]["preset"] == "paper"
+    assert configs["td_advantage_duck_in_box_seed0"]["policy"]["advantage"] == "td"  # an online flag, the shared policy
     for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
         policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
         assert f"offline/prior_{name}-" in str(policy)
         assert json.loads((policy / "config.json").read_text())[field] == value
-    shared = {Path(configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"]) for m in ("cem_alone", "default")}
+    shared = {Path(configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"])
+              for m in ("cem_alone", "default", "td_advantage")}
     assert len(shared) == 1
     # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
     assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1

@@ -27,8 +27,21 @@ methods:
     train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
             policy.advantage_reduce: mean}
     finetune: {prior_fraction: 0.5, updates_per_trajectory: 160}
+  # the same critics at the update-to-data ratio a 2-core machine affords (10 updates per trial, as the quickstart)
+  rlpd_cpu:
+    label: RLPD critics, 10 updates per trial
+    policy: prior
+    train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
+            policy.advantage_reduce: mean}
+    finetune: {prior_fraction: 0.5, updates_per_trajectory: 10}
   # the offline critic calibrated by Cal-QL, kept calibrated online
   calql:
     label: Cal-QL critics
     policy: prior
     train: {policy.calql_alpha: 1.0}
+  # what the diagnosis pointed to (added 2026-12-19 after the tuning pilots on lego_in_pot and duck_in_box,
+  # before any run on the targets above): the actor's advantage r + gamma V(s') - V(s)
+  td_advantage:
+    label: "ARIEL, --policy.advantage=td"
+    policy: prior
+    finetune: {policy.advantage: td}
