@@ -52,7 +52,7 @@ OMP_NUM_THREADS=1 online --output_dir="$OUT/finetune_cem_alone" --updates_per_tr
 cem_pid=$!
 online --output_dir="$OUT/finetune"
 wait "$cem_pid" || { tail -n 20 "$OUT/cem_alone.log"; exit 1; }
-echo "== the best prior skill: the offline policy with each forward prior task vector held fixed"
+echo "== the best prior skill: the offline policy with each prior task vector held fixed, in its own direction"
 .venv/bin/python experiments/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" --task "$TARGET" \
   --episodes "$EPISODES" --vectors own --seed 0 --json "$OUT/prior_skills.json" > "$OUT/prior_skills.log" 2>&1 \
   || { tail -n 20 "$OUT/prior_skills.log"; exit 1; }
