@@ -56,18 +56,14 @@ def critic_loss(
     q1: torch.Tensor, q2: torch.Tensor, target: torch.Tensor, mask: torch.Tensor | None = None
 ) -> torch.Tensor:
     """Sum of the two critics' mean squared Bellman errors (over the transitions where ``mask`` is True)."""
-    err = (q1 - target) ** 2 + (q2 - target) ** 2
-    if mask is None:
-        return err.mean()
-    mask = mask.float()
-    return (err * mask).sum() / mask.sum().clamp(min=1.0)
+    return ensemble_critic_loss(torch.stack([q1, q2]), target, mask)
 
 
 def advantage(
     q1_data: torch.Tensor, q2_data: torch.Tensor, q1_mean: torch.Tensor, q2_mean: torch.Tensor
 ) -> torch.Tensor:
     """min(Q1, Q2) at the data action minus min(Q1, Q2) at the policy mean."""
-    return torch.minimum(q1_data, q2_data) - torch.minimum(q1_mean, q2_mean)
+    return ensemble_advantage(torch.stack([q1_data, q2_data]), torch.stack([q1_mean, q2_mean]), "min")
 
 
 def awac_weights(adv: torch.Tensor, beta: float, clip_score: float | None) -> torch.Tensor:
