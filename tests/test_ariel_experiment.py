@@ -170,24 +170,23 @@ def test_bad_input_is_one_line(tmp_path):
         (["--experiment=limited_resets", "--methods=[sac]"], "has no method 'sac'"),
         (["--engine=ray"], "--engine must be one of"),
     ]
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: nowhere}}\n")
-    cases.append(([f"--experiment={bad}"], "method 'm' needs policy"))
-    bad2 = tmp_path / "bad2.yaml"
-    bad2.write_text("name: x\ntargets: [duck_in_nowhere]\nseeds: [0]\nmethods: {m: {policy: prior}}\n")
-    cases.append(([f"--experiment={bad2}"], "target 'duck_in_nowhere'"))
-    bad3 = tmp_path / "bad3.yaml"
-    bad3.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: target, data: bigger}}\n")
-    cases.append(([f"--experiment={bad3}"], "method 'm': data: 'bigger' is no section of scale 'cpu'"))
-    bad4 = tmp_path / "bad4.yaml"
-    bad4.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: target, data: {a: 1}}}\n")
-    cases.append(([f"--experiment={bad4}"], "method 'm': data names a section of the scale"))
-    bad5 = tmp_path / "bad5.yaml"
-    bad5.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nprotocol: longest\nmethods: {m: {policy: prior}}\n")
-    cases.append(([f"--experiment={bad5}"], "experiment 'x': protocol: 'longest' is no section of scale 'cpu'"))
-    bad6 = tmp_path / "bad6.yaml"
-    bad6.write_text("name: x\ntargets: [duck_in_box]\nseeds: [0]\nmethods: {m: {policy: prior, train: [1]}}\n")
-    cases.append(([f"--experiment={bad6}"], "method 'm': train must be a mapping of lerobot-train flags"))
+    head = "name: x\nseeds: [0]\n"
+    bad_files = [  # (the rest of an experiment file, the message)
+        ("targets: [duck_in_box]\nmethods: {m: {policy: nowhere}}", "method 'm' needs policy"),
+        ("targets: [duck_in_nowhere]\nmethods: {m: {policy: prior}}", "target 'duck_in_nowhere'"),
+        ("targets: [duck_in_box]\nmethods: {m: {policy: target, data: bigger}}",
+         "method 'm': data: 'bigger' is no section of scale 'cpu'"),
+        ("targets: [duck_in_box]\nmethods: {m: {policy: target, data: {a: 1}}}",
+         "method 'm': data names a section of the scale"),
+        ("targets: [duck_in_box]\nprotocol: longest\nmethods: {m: {policy: prior}}",
+         "experiment 'x': protocol: 'longest' is no section of scale 'cpu'"),
+        ("targets: [duck_in_box]\nmethods: {m: {policy: prior, train: [1]}}",
+         "method 'm': train must be a mapping of lerobot-train flags"),
+    ]  # fmt: skip
+    for i, (body, msg) in enumerate(bad_files):
+        path = tmp_path / f"bad{i}.yaml"
+        path.write_text(head + body + "\n")
+        cases.append(([f"--experiment={path}"], msg))
     for i, (args, msg) in enumerate(cases):
         run = run_cli_warm if i else run_cli  # the first as a user runs it, the others forked warm
         res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
