@@ -50,6 +50,7 @@ online() {  # the quickstart's online settings; extra flags go on
 # CEM alone (the same seed, so the same trials until the first update and the same evaluation layouts) on one core
 OMP_NUM_THREADS=1 online --output_dir="$OUT/finetune_cem_alone" --updates_per_trajectory=0 > "$OUT/cem_alone.log" 2>&1 &
 cem_pid=$!
+trap 'kill "$cem_pid" 2>/dev/null || true' EXIT  # the main run failing must not leave CEM alone running on
 online --output_dir="$OUT/finetune"
 wait "$cem_pid" || { tail -n 20 "$OUT/cem_alone.log"; exit 1; }
 echo "== the best prior skill: the offline policy with each prior task vector held fixed, in its own direction"

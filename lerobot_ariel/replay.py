@@ -90,8 +90,8 @@ class TransitionStore:
 
 def returns_to_go(reward: np.ndarray, has_next: np.ndarray, gamma: float, horizon: int) -> np.ndarray:
     """Each frame's discounted sum of its own and the next ``horizon - 1`` rewards, stopped at the end of its
-    episode (``has_next[i]``: frame i + 1 is the same episode's): the same Monte-Carlo return as the ariel
-    policy computes from lerobot-train's reward delta indices."""
+    episode (``has_next[i]``: frame i + 1 is the same episode's): one function for the online buffer, the
+    prior store and the table the ariel policy reads under lerobot-train (``dataset_returns``)."""
     reward = np.asarray(reward, np.float64).reshape(-1)
     has_next = np.asarray(has_next, bool).reshape(-1)
     n = len(reward)
