@@ -15,6 +15,9 @@ seeds: [0, 1, 2]
 # 600 trials, a person's reset every 80, 50 evaluation episodes per direction (the scales' long_online section;
 # the evaluation layouts differ per seed: practice.evaluation_layouts)
 protocol: long_online
+# the best prior skill in hindsight, per target and seed: the prior policy with each prior task vector held fixed
+# on the same evaluation layouts (lerobot_ariel/experiments/prior_skills.py)
+best_prior_skill: true
 methods:
   cem_alone: {label: CEM alone, policy: prior, finetune: {updates_per_trajectory: 0}}
   paper: {label: "ARIEL, --preset=paper", policy: prior, finetune: {preset: paper}}

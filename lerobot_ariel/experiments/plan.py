@@ -60,6 +60,9 @@ class ExperimentSpec:
     # a section of the scale whose ariel-finetune flags go over the scale's finetune section for every method of
     # the experiment (its protocol: trials, resets, evaluation); a method's own flags go over these
     protocol: str = ""
+    # also run the prior policy with each prior task vector held fixed, per target and seed, on the protocol's
+    # evaluation layouts: the report's "best prior skill in hindsight" row (prior_skills.py)
+    best_prior_skill: bool = False
 
 
 @dataclass
@@ -140,6 +143,10 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
             raise ExperimentError(f"{where}: unknown object {o!r} (the registry has {', '.join(registry.objects)})")
     if not isinstance(data.get("protocol", ""), str):
         raise ExperimentError(f"{where}: protocol names a section of the scale (scales.yaml)")
+    if not isinstance(data.get("best_prior_skill", False), bool):
+        raise ExperimentError(f"{where}: best_prior_skill is true or false")
+    if data.get("best_prior_skill") and kind == "generalization":
+        raise ExperimentError(f"{where}: best_prior_skill is for online experiments (kind online or backward)")
     if kind == "generalization" and not objects:
         raise ExperimentError(f"{where}: a generalization experiment lists the objects to swap in (objects: [...])")
     return ExperimentSpec(
@@ -153,6 +160,7 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
         objects,
         str(path),
         data.get("protocol", ""),
+        bool(data.get("best_prior_skill", False)),
     )
 
 
@@ -327,13 +335,7 @@ class Planner:
                                                       (method.name, method.train))  # fmt: skip
         except ExperimentError as e:
             raise ExperimentError(f"experiment {exp.name!r}, method {method.name!r}: {e}") from None
-        protocol = {}
-        if exp.protocol:
-            try:
-                protocol = self._data_section(exp.protocol, "protocol")
-            except ExperimentError as e:
-                raise ExperimentError(f"experiment {exp.name!r}: {e}") from None
-        settings = {**self.scale["finetune"], **protocol, **method.finetune, "seed": seed}
+        settings = {**self._protocol(exp), **method.finetune, "seed": seed}
         use_demos = bool(settings.pop("demos", False))
         # every run keeps a checkpoint at the generalization trials (runs are shared between experiments; a
         # checkpoint is written at every evaluation anyway, so this adds only the trials between those)
@@ -381,6 +383,44 @@ class Planner:
             )
         )
 
+    def _protocol(self, exp: ExperimentSpec) -> dict:
+        """The scale's ariel-finetune flags with the experiment's protocol section over them."""
+        protocol = {}
+        if exp.protocol:
+            try:
+                protocol = self._data_section(exp.protocol, "protocol")
+            except ExperimentError as e:
+                raise ExperimentError(f"experiment {exp.name!r}: {e}") from None
+        return {**self.scale["finetune"], **protocol}
+
+    def prior_skills(self, exp: ExperimentSpec, target: str, seed: int) -> Job:
+        """The shared prior policy with every prior task vector held fixed on ``target`` (each in its own
+        direction), on the evaluation layouts and episodes of the experiment's runs of that seed."""
+        policy, data, _ = self.offline_policy("prior", target, exp.targets)
+        protocol = self._protocol(exp)
+        settings = {
+            "episodes": int(protocol.get("eval_episodes", 20)),
+            "trajectory_length": int(protocol.get("trajectory_length", 40)),
+            "seed": seed,
+            "vectors": "own",
+        }
+        mine = {"registry": self.registry_digest} if self.registry_file else {}
+        key = _key("prior_skills", f"{target}_seed{seed}", {"policy": policy.key, "settings": settings, **mine})
+        out = self.root / key
+        argv = [
+            sys.executable,
+            "-m",
+            "lerobot_ariel.experiments.prior_skills",
+            f"--policy={policy.info['policy']}",
+            f"--prior={data.info['dataset']}",
+            f"--task={target}",
+            *[f"--{k}={v}" for k, v in settings.items()],
+            f"--json={out / 'prior_skills.json'}",
+            *([f"--registry={self.registry_file}"] if self.registry_file else []),
+        ]
+        info = {"result": str(out / "prior_skills.json"), "method": "best_prior_skill", "target": target, "seed": seed}
+        return self.add(Job(key, "prior_skills", argv, deps=sorted({policy.key, data.key}), info=info))
+
     def generalization(self, exp: ExperimentSpec, run: Job) -> Job:
         g = self.scale["generalization"]
         settings = {"trials": list(g.get("trials", [])), "episodes": g.get("episodes", 20), "objects": exp.objects}
@@ -403,6 +443,8 @@ class Planner:
     def plan(self, exp: ExperimentSpec) -> list[Job]:
         """Every job ``exp`` needs (their dependencies included), in an order that runs dependencies first."""
         wanted = []
+        if exp.best_prior_skill:  # first: minutes each, and every run's figures are read beside them
+            wanted += [self.prior_skills(exp, t, s) for t in exp.targets for s in exp.seeds]
         for method in exp.methods.values():
             for target in exp.targets:
                 for seed in exp.seeds:
