@@ -63,8 +63,13 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         assert "scheduled + unscheduled" in text
         for plot in ("trials", "interventions"):
             assert (root / "reports" / f"{name}_{plot}.png").stat().st_size > 5000
+    # the best prior skill in hindsight ran as jobs of its own, and the report compares with it and CEM alone
+    updates = (root / "reports" / "online_updates.md").read_text()
+    assert "| best prior skill in hindsight | duck_in_box | 1/1 |" in updates, updates
+    assert "| ARIEL, --policy.advantage=td | " in updates.split("paired by seed")[1]
     gen = (root / "reports" / "generalization.md").read_text()
-    assert "| ARIEL | " in gen and "| Target data only | " in gen and "after 2 trials | after 4 trials" in gen
+    assert "| ARIEL | " in gen and "| Target data only (512 trajectories per task) | " in gen
+    assert "after 2 trials | after 4 trials" in gen
     assert "mug_in_box" in gen  # the duck swapped for an unseen object, in the target's box
     # the baselines ran as the loop's configurations: R3L's perturbation agent, fixed indices, a fresh policy
     files = root.glob("runs/*/finetune_config.json")
@@ -126,7 +131,8 @@ def _start(args):
 @pytest.mark.parametrize("when", ["collect", "train", "finetune"])
 def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
     """Killed while ariel-collect writes, while lerobot-train runs (from its output folder's first file to
-    its checkpoint), or while ariel-finetune writes trials: the same command finishes every job once."""
+    its checkpoint), or Ctrl-C while ariel-finetune writes trials (a SIGKILL there is kill_harness.py's): the same
+    command finishes every job once."""
     root = tmp_path / "out"
     args = ["--experiment=limited_resets", *TOY, "--methods=[ariel]", f"--output_dir={root}"]
     proc, deadline = _start(args), time.time() + 600
@@ -139,9 +145,12 @@ def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-    os.kill(proc.pid, signal.SIGKILL)  # the sweep itself; its running job dies with it
-    proc.wait()
+    # the sweep itself; with SIGKILL its running job dies with it, Ctrl-C stops that job as its own Ctrl-C does
+    os.kill(proc.pid, signal.SIGINT if when == "finetune" else signal.SIGKILL)
+    rc, err = proc.wait(), proc.stderr.read().decode()
     proc.stderr.close()
+    if when == "finetune":
+        assert rc == 130 and "Traceback" not in err and "interrupted" in err.splitlines()[-1], err[-2000:]
     if when == "train":  # the kill landed inside the training, not after it
         assert not list(root.glob("jobs/offline__*.json")), list(root.glob("jobs/*"))
     res = run_cli("ariel-experiment", *args, timeout=900)
@@ -247,3 +256,50 @@ def test_a_partial_sweeps_plots_say_what_is_missing_without_a_warning(tmp_path):
         paths = plot_experiment(exp, runs, tmp_path)
     assert [p.name for p in paths] == ["limited_resets_trials.png", "limited_resets_interventions.png"]
     assert all(p.stat().st_size > 5000 for p in paths)
+
+
+def test_the_online_report_computes_its_comparisons(tmp_path):
+    """online_updates' report from hand-made run folders: the warm-up column, the binomial standard error beside
+    the one over seeds, the best prior skill row and the differences paired by seed, all against hand-computed
+    values."""
+    from lerobot_ariel.experiments.engines import mark_done
+    from lerobot_ariel.experiments.plan import Planner, load_experiment, load_scale
+    from lerobot_ariel.experiments.report import write_report
+
+    exp = load_experiment("online_updates")
+    exp.targets, exp.seeds = ["cube_on_plate"], [0, 1]
+    exp.methods = {k: exp.methods[k] for k in ("cem_alone", "td_advantage")}
+    planner = Planner(tmp_path, load_scale("cpu"), "cpu")
+    jobs = planner.plan(exp)
+    final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_advantage", 0): 0.7, ("td_advantage", 1): 0.9}
+    for job in jobs:
+        if job.stage == "finetune":
+            run = Path(job.info["run"])
+            run.mkdir(parents=True)
+            m, seed = job.info["method"], job.info["seed"]
+            evals = [{"trial": t, "forward_success": f, "backward_success": 0.5} for t, f in
+                     ((0, 0.3), (50, 0.4 + 0.1 * seed), (100, 0.95), (600, final[m, seed]))]  # fmt: skip
+            (run / "loop_state.json").write_text(json.dumps(
+                {"trial": 600, "evals": evals, "history": [], "scheduled_resets": 7, "unscheduled_resets": 3 * seed}))
+            (run / "finetune_config.json").write_text(json.dumps({"eval_episodes": 50, "warmup_trajectories": 50}))
+            mark_done(tmp_path, job, 60.0, job.argv)
+        elif job.stage == "prior_skills":
+            best = 0.55 if job.info["seed"] == 0 else 0.65
+            Path(job.info["result"]).parent.mkdir(parents=True)
+            Path(job.info["result"]).write_text(json.dumps({"episodes": 50, "best": {
+                "forward": {"vector": "v", "success": best}, "backward": {"vector": "w", "success": 0.8}}}))
+            mark_done(tmp_path, job, 60.0, job.argv)
+    assert sum(j.stage == "prior_skills" for j in jobs) == 2
+    text = write_report(exp, jobs, tmp_path, "cpu").read_text()
+    # CEM alone's end: 0.55 ± 0.05 over seeds, binomial sqrt(0.5*0.5/50 + 0.6*0.4/50) / 2 = 0.0495
+    # the warm-up's end is trial 50 (0.4, 0.5); the max over evaluations is trial 100's 0.95; 1.5 unscheduled per 100
+    assert ("| CEM alone | cube_on_plate | 2/2 | 0.30 ± 0.00 (± 0.05) | 0.45 ± 0.05 (± 0.05) (trial 50) | "
+            "**0.55 ± 0.05 (± 0.05)** (trial 600) | 0.95 ± 0.00 | 0.50 ± 0.00 (± 0.05) | 7.0 ± 0.0 + 1.5 ± 1.5 | "
+            "0.2 ± 0.2 |") in text, text
+    # the best vector per seed, 0.55 and 0.65: binomial sqrt(.2475/50 + .2275/50) / 2 = 0.0487
+    assert "| best prior skill in hindsight | cube_on_plate | 2/2 | | | **0.60 ± 0.05 (± 0.05)** |" in text
+    # TD minus CEM alone: 0.2 and 0.3 -> 0.25 ± 0.05; binomial sqrt(.21/50 + .25/50 + .09/50 + .24/50) / 2 = 0.0628
+    # TD minus the best prior skill: 0.15 and 0.25 -> 0.20 ± 0.05; sqrt(.21+.2475+.09+.2275)/50 / 2 = 0.0626
+    row = next(line for line in text.splitlines() if line.startswith("| ARIEL, --policy.advantage=td | 0."))
+    assert row == ("| ARIEL, --policy.advantage=td | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), n=2 | "
+                   "0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row

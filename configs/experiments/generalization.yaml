@@ -12,4 +12,7 @@ seeds: [0, 1, 2]
 objects: [mug, cyan_stone, purple_shell]   # the registry's held-out objects, swapped in for the target's
 methods:
   ariel: {label: ARIEL, policy: prior}
-  target_only: {label: Target data only, policy: target, finetune: {method: fixed_task}}
+  # trained on the paper's 512 trajectories of the target pair (scales.yaml, oracle_data: the sample-efficiency
+  # oracle's data and offline policy, shared), not on the prior's 150 per task, which score 0.15 on the target
+  target_only: {label: Target data only (512 trajectories per task), policy: target, data: oracle_data,
+                finetune: {method: fixed_task}}

@@ -28,6 +28,21 @@ def fmt(values: list[float], digits: int = 2) -> str:
     return f"{m:.{digits}f}" if not np.isfinite(se) else f"{m:.{digits}f} ± {se:.{digits}f}"
 
 
+def binomial_se(rates: list[float], episodes: int | None) -> float:
+    """The standard error of the mean of per-seed success rates from their episodes alone (each a binomial
+    estimate from ``episodes`` episodes): what the evaluation's own noise contributes, beside the spread over seeds."""
+    v = np.asarray([x for x in rates if x is not None and np.isfinite(x)], float)
+    if not len(v) or not episodes:
+        return float("nan")
+    return float(np.sqrt(np.sum(v * (1 - v) / episodes)) / len(v))
+
+
+def fmt_b(values: list[float], episodes: int | None, digits: int = 2) -> str:
+    """``fmt`` with the binomial standard error beside the one over seeds."""
+    b = binomial_se(values, episodes)
+    return fmt(values, digits) + (f" (± {b:.{digits}f})" if np.isfinite(b) and fmt(values, digits) != "-" else "")
+
+
 def load_run(root: Path, job: Job) -> dict | None:
     run = Path(job.info["run"])
     try:
@@ -37,8 +52,14 @@ def load_run(root: Path, job: Job) -> dict | None:
     summary = {}
     if (run / "summary.json").exists():
         summary = json.loads((run / "summary.json").read_text())
+    try:
+        config = json.loads((run / "finetune_config.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        config = {}
     history = state.get("history", [])
     return {
+        "episodes": config.get("eval_episodes"),
+        "warmup": config.get("warmup_trajectories"),
         "evals": [e for e in state.get("evals", []) if "forward_success" in e],
         "history": history,
         "summary": summary,
@@ -73,6 +94,18 @@ def _runs_by(jobs: list[Job], root: Path) -> dict:
     return runs
 
 
+def _prior_skills_by(jobs: list[Job], root: Path) -> dict:
+    """(target) -> seed -> prior_skills.json (the best prior task vector per direction), finished jobs only."""
+    out = defaultdict(dict)
+    for job in jobs:
+        if job.stage == "prior_skills" and is_done(root, job):
+            try:
+                out[job.info["target"]][job.info["seed"]] = json.loads(Path(job.info["result"]).read_text())
+            except (FileNotFoundError, json.JSONDecodeError):
+                continue
+    return out
+
+
 def write_report(exp: ExperimentSpec, jobs: list[Job], root: Path, scale: str) -> Path:
     out = root / "reports"
     out.mkdir(parents=True, exist_ok=True)
@@ -88,7 +121,9 @@ def write_report(exp: ExperimentSpec, jobs: list[Job], root: Path, scale: str) -
     if exp.kind == "generalization":
         lines += _generalization_table(exp, jobs)
     else:
-        lines += _online_table(exp, runs)
+        skills = _prior_skills_by(jobs, root)
+        lines += _online_table(exp, runs, skills)
+        lines += _differences(exp, runs, skills)
         lines += _causes(exp, runs)
     plots = plot_experiment(exp, runs, out)
     lines += ["", *[f"![{p.stem}]({p.name})" for p in plots]]
@@ -101,15 +136,34 @@ def _final(run: dict, key: str):
     return run["evals"][-1].get(key) if run["evals"] else None
 
 
-def _online_table(exp: ExperimentSpec, runs: dict) -> list[str]:
+def _at_warmup(run: dict, key: str):
+    """Success at the evaluation at the end of the warm-up (the offline networks and CEM's z, no update yet)."""
+    w = run.get("warmup")
+    hits = [e.get(key) for e in run["evals"] if w and e.get("trial") == w]
+    return hits[0] if hits else None
+
+
+def _last_trial(run: dict):
+    return run["evals"][-1].get("trial") if run["evals"] else None
+
+
+def _span(values: list) -> str:
+    v = sorted({x for x in values if x is not None})
+    return "-" if not v else str(v[0]) if len(v) == 1 else f"{v[0]}-{v[-1]}"
+
+
+def _online_table(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
     key = "backward_success" if exp.kind == "backward" else "forward_success"
     what = "backward (reset)" if exp.kind == "backward" else "forward (target)"
     lines = [
-        f"| method | target | seeds done | {what} at trial 0 | at the end | best evaluation | other direction at the "
-        "end | interventions: scheduled + unscheduled | trials | wall per run (min) |",
-        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|",
+        f"| method | target | seeds done | {what} at trial 0 | at the warm-up's end (no update yet) | at the end | "
+        "max over evaluations | other direction at the end | interventions: scheduled + unscheduled | "
+        "unscheduled per 100 trials | trials | wall per run (min) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
     ]
     other = "forward_success" if key == "backward_success" else "backward_success"
+    direction = "backward" if exp.kind == "backward" else "forward"
+    episodes = set()
     for m in exp.methods.values():
         for t in exp.targets:
             seeds = runs.get((m.name, t), {})
@@ -117,21 +171,103 @@ def _online_table(exp: ExperimentSpec, runs: dict) -> list[str]:
             partial = len(seeds) - len(rs)
             done = f"{len(rs)}/{len(exp.seeds)}" + (f" (+{partial} unfinished)" if partial else "")
             if not rs:
-                lines.append(f"| {m.label} | {t} | {done} | | | | | | | |")
+                lines.append(f"| {m.label} | {t} | {done} | | | | | | | | | |")
                 continue
+            n = rs[0]["episodes"]
+            episodes.update(r["episodes"] for r in rs)
             first = [r["evals"][0].get(key) if r["evals"] else None for r in rs]
+            warm = [_at_warmup(r, key) for r in rs]
+            warms = sorted({r["warmup"] for r in rs if _at_warmup(r, key) is not None})
             best = [max(e.get(key, 0.0) for e in r["evals"]) if r["evals"] else None for r in rs]
             walls = [r["wall_s"] / 60 for r in rs if r["wall_s"]]
+            per100 = [100 * r["unscheduled"] / r["trials"] for r in rs if r["trials"]]
             lines.append(
-                f"| {m.label} | {t} | {done} | {fmt(first)} | {fmt([_final(r, key) for r in rs])} | "
-                f"{fmt(best)} | {fmt([_final(r, other) for r in rs])} | {fmt([r['scheduled'] for r in rs], 1)} + "
-                f"{fmt([r['unscheduled'] for r in rs], 1)} | {fmt([r['trials'] for r in rs], 0)} | {fmt(walls, 1)} |"
+                f"| {m.label} | {t} | {done} | {fmt_b(first, n)} | "
+                f"{fmt_b(warm, n) + (f' (trial {warms[0]})' if len(warms) == 1 else '')} | "
+                f"**{fmt_b([_final(r, key) for r in rs], n)}** (trial {_span([_last_trial(r) for r in rs])}) | "
+                f"{fmt(best)} | {fmt_b([_final(r, other) for r in rs], n)} | {fmt([r['scheduled'] for r in rs], 1)} + "
+                f"{fmt([r['unscheduled'] for r in rs], 1)} | {fmt(per100, 1)} | {fmt([r['trials'] for r in rs], 0)} | "
+                f"{fmt(walls, 1)} |"
+            )
+    if exp.best_prior_skill:
+        for t in exp.targets:
+            got = skills.get(t, {})
+            done = f"{len(got)}/{len(exp.seeds)}"
+            mine = [g["best"].get(direction, {}).get("success") for g in got.values()]
+            theirs = [g["best"].get("forward" if direction == "backward" else "backward", {}).get("success")
+                      for g in got.values()]  # fmt: skip
+            n = next(iter(got.values()))["episodes"] if got else None
+            cell = f"**{fmt_b(mine, n)}**" if got else ""
+            lines.append(
+                f"| best prior skill in hindsight | {t} | {done} | | | {cell} | | {fmt_b(theirs, n) if got else ''} "
+                "| | | | |"
             )
     lines += [
         "",
-        "Mean ± standard error over the seeds (one evaluation per seed, episodic, each episode from a fresh layout).",
+        "Mean ± standard error over the seeds, and in brackets ± the binomial standard error of that mean "
+        f"(the evaluation episodes' own noise: {', '.join(map(str, sorted(e for e in episodes if e))) or '?'} "
+        "episodes per direction and evaluation, each from a fresh layout; the layouts differ per seed). "
+        "\"At the end\" is the last evaluation; \"max over evaluations\" is each run's highest evaluation, an "
+        "optimistic figure.",
     ]
+    if exp.best_prior_skill:
+        lines += [
+            "",
+            "Best prior skill in hindsight: the offline prior policy with each prior task vector of that direction "
+            "held fixed (mean action, no update, no search) on the same seed's evaluation layouts, the best vector "
+            "per seed (`python -m lerobot_ariel.experiments.prior_skills`). Being the maximum of several estimates, "
+            "it is biased upward by about one binomial standard error.",
+        ]
     return lines
+
+
+def _differences(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
+    """Each method's success at the end minus CEM alone's (same seed, same layouts) and minus the best prior
+    skill's: what the updates add. Paired by seed; ± over seeds, with the binomial standard error in brackets."""
+    key = "backward_success" if exp.kind == "backward" else "forward_success"
+    direction = "backward" if exp.kind == "backward" else "forward"
+    refs = {}
+    if "cem_alone" in exp.methods:
+        refs["CEM alone"] = lambda t, s: _final_of(runs, "cem_alone", t, s, key)
+    if exp.best_prior_skill:
+        refs["the best prior skill"] = lambda t, s: skills.get(t, {}).get(s, {}).get("best", {}).get(direction, {}).get(
+            "success"
+        )
+    others = [m for m in exp.methods.values() if m.name != "cem_alone"]
+    if not refs or not others:
+        return []
+    lines = [
+        "",
+        f"What each method adds at the end ({direction}), paired by seed: its success minus the reference's:",
+        "",
+        "| method | " + " | ".join(f"{t}: − {ref}" for ref in refs for t in [*exp.targets, "all"]) + " |",
+        "|---|" + "---:|" * (len(refs) * (len(exp.targets) + 1)),
+    ]
+    for m in others:
+        cells = []
+        for ref in refs.values():
+            for t in [*exp.targets, "all"]:
+                diffs, var = [], []
+                for tt in exp.targets if t == "all" else [t]:
+                    for seed, r in runs.get((m.name, tt), {}).items():
+                        mine, theirs = _final(r, key) if r["done"] else None, ref(tt, seed)
+                        if mine is None or theirs is None:
+                            continue
+                        n = r["episodes"]
+                        diffs.append(mine - theirs)
+                        var.append((mine * (1 - mine) + theirs * (1 - theirs)) / n if n else np.nan)
+                if not diffs:
+                    cells.append("-")
+                    continue
+                b = float(np.sqrt(np.nansum(var)) / len(diffs))
+                cells.append(f"{fmt(diffs)} (± {b:.2f}), n={len(diffs)}")
+        lines.append(f"| {m.label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _final_of(runs: dict, method: str, target: str, seed: int, key: str):
+    r = runs.get((method, target), {}).get(seed)
+    return _final(r, key) if r and r["done"] else None
 
 
 def _causes(exp: ExperimentSpec, runs: dict) -> list[str]:

@@ -94,7 +94,12 @@ def experiment_command(cfg: ExperimentConfig) -> int:
         return 0
     result = None
     if not cfg.report_only:
-        result = _run(cfg, jobs, root, done)
+        try:
+            result = _run(cfg, jobs, root, done)
+        except KeyboardInterrupt:  # run_local has stopped its jobs already; each resumes from its folder
+            print(f"\n{PROG}: interrupted; the running jobs were stopped: run the same command again to go on",
+                  file=sys.stderr)  # fmt: skip
+            return 130
     for spec in specs:
         print(f"report: {write_report(spec, plans[spec.name], root, cfg.scale)}")
     if result is None:
