@@ -80,6 +80,11 @@ def is_next_key(key: str) -> bool:
     return key.startswith("observation.next_")
 
 
+def is_image_key(key: str) -> bool:
+    """A camera image, as observed before the action or after it (``observation.next_images.*``)."""
+    return key.startswith(("observation.images.", "observation.next_images."))
+
+
 # ---- env observation <-> dataset feature: the one mapping (the env's dict keys are gym-hil's and LeRobot's)
 ENV_TO_FEATURE = {"agent_pos": STATE, "environment_state": ENV_STATE, f"pixels.{CAMERA}": image_key(CAMERA)}
 

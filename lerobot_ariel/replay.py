@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .dataset_schema import DONE, REWARD
+from .dataset_schema import DONE, REWARD, is_image_key
 
 NUMERIC = ("observation.state", "observation.environment_state", "action")
 
@@ -164,7 +164,7 @@ def column_array(table, key: str) -> np.ndarray:
     """One column as (N, ...) numpy: images decoded to uint8 HxWx3, vectors and scalars as (N, D)."""
     import pyarrow as pa
 
-    if key.startswith("observation.images."):
+    if is_image_key(key):
         return _decode(table.column(key))
     arr = table.column(key).combine_chunks()
     if pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):

@@ -50,7 +50,8 @@ def test_a_trajectory_killed_mid_write_is_neither_read_nor_kept(tmp_path):
     keys = ["observation.state", "observation.environment_state"]
     feats = online_features(keys, 48, z_dim=4)
     T = 5
-    frames = {k: np.zeros((T, *feats[k]["shape"]), np.float32) for k in [*keys, "action"]}
+    frames = {k: np.zeros((T, *feats[k]["shape"]), np.float32) for k in feats if k.startswith("observation.next_")}
+    frames |= {k: np.zeros((T, *feats[k]["shape"]), np.float32) for k in [*keys, "action"]}
     frames |= {"next.reward": np.r_[np.zeros(T - 1), 1.0].astype(np.float32), "next.done": np.zeros(T, bool)}
     rec = TrajectoryRecorder(tmp_path / "data", "local/x", feats, {}, flush_every=100)
     rec.write(0, frames, "t", np.ones(4), backward=False, external=True)

@@ -78,6 +78,12 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
     for k, v in resumed.actors.anchor.state_dict().items():
         assert torch.equal(v, offline_actor[k]), k
     assert any(not torch.equal(v, offline_actor[k]) for k, v in resumed.policy.actor.state_dict().items())
+    # the replay buffer comes back from the online data as it was, each trial's last transition included
+    assert resumed.buffer.num_transitions == len(resumed.buffer) == 4 * 5
+    n = ft.buffer.size
+    assert resumed.buffer.size == n == 4 * 6  # one successor row per trial: the observation after its last action
+    for k, v in ft.buffer._arrays.items():
+        np.testing.assert_allclose(resumed.buffer._arrays[k][:n], v[:n], atol=1e-6, err_msg=k)
 
 
 def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_path):
@@ -114,7 +120,7 @@ def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_pa
     z_trial = ft.buffer._arrays[TASK_EMBEDDING][start]
     with ft.actors.acting():
         expected = ft.act(obs, z_trial, explore=False)
-    trial_actions = ft.buffer._arrays["action"][start : ft.buffer.size]
+    trial_actions = ft.buffer._arrays["action"][start : ft.buffer.size - 1]  # the last row: the final s'
     np.testing.assert_allclose(trial_actions, np.tile(expected, (4, 1)), atol=1e-6)
     assert not np.allclose(ft.act(obs, z_trial, explore=False), expected)
     ft.cfg.explore, ft.cfg.updates_per_trajectory = True, 5

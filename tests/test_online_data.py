@@ -14,6 +14,8 @@ KEYS = ["observation.state", "observation.environment_state"]
 
 def _frames(feats, value, T=4):
     frames = {k: np.full((T, *feats[k]["shape"]), value, np.float32) for k in [*KEYS, "action"]}
+    for k in KEYS:  # the observation after each action (the last one's too), as practice.rollout records it
+        frames[k.replace("observation.", "observation.next_")] = frames[k] + 0.5
     frames["next.reward"] = np.r_[np.zeros(T - 1), 1.0].astype(np.float32)
     frames["next.done"] = np.r_[np.zeros(T - 1, bool), True]
     return frames

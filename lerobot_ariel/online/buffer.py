@@ -1,9 +1,13 @@
 """The online replay buffer, and the policy batches built from it and from the prior data.
 
 Frames are stored once, in trajectory order: the next observation of frame ``i`` is frame ``i + 1`` of
-the same trajectory, so images (uint8) and states are never duplicated. As in the LeRobotDataset the
-trajectories are also written to, the last frame of a trajectory has no stored successor and is not
-sampled; a buffer rebuilt from that dataset on ``--resume`` is therefore identical to the lost one.
+the same trajectory, so images (uint8) and states are never duplicated. A trajectory that carries the
+observation after each action (``observation.next_*``, as ``practice.rollout`` records with ``next_keys``)
+also stores the one after its last action, in a successor row of its own that is never sampled as a
+transition: the last action is then a transition like any other. That is where a reward given at the end
+of a trial lands (a person's label, a classifier that fires at the end), so without it such a reward would
+never reach the critic. The online dataset holds the same columns, so the buffer rebuilt from it on
+``--resume`` is identical to the lost one.
 """
 
 from __future__ import annotations
@@ -27,7 +31,8 @@ class OnlineBuffer:
         self.shapes = dict(shapes)
         self.z_dim = z_dim
         self.returns = returns
-        self.size = 0
+        self.size = 0  # rows: frames, plus one successor row per trajectory that has its last s'
+        self.num_frames = 0
         self._arrays: dict[str, np.ndarray] = {}
         self._alloc(capacity)
 
@@ -51,7 +56,7 @@ class OnlineBuffer:
         return len(self._arrays[REWARD])
 
     def __len__(self) -> int:
-        return self.size
+        return self.num_frames
 
     @property
     def num_transitions(self) -> int:
@@ -62,14 +67,18 @@ class OnlineBuffer:
         return int(sum(v[: self.size].nbytes for v in self._arrays.values()))
 
     def add_trajectory(self, frames: dict[str, np.ndarray], z: np.ndarray, backward: bool) -> None:
-        """``frames``: every shape key -> (T, ...), plus ``next.reward`` (T,) and ``next.done`` (T,)."""
+        """``frames``: every shape key -> (T, ...), plus ``next.reward`` (T,) and ``next.done`` (T,); with
+        ``observation.next_<key>`` (T, ...) for every observation key, the last frame is a transition too."""
         n = len(frames[REWARD])
         if n == 0:
             return
         missing = [k for k in self.shapes if k not in frames]
         if missing:
             raise KeyError(f"trajectory lacks {missing}")
-        while self.size + n > self.capacity:
+        obs_keys = [k for k in self.shapes if k != ACTION]
+        last = all(next_key(k) in frames for k in obs_keys)  # the observation after the last action
+        rows = n + int(last)
+        while self.size + rows > self.capacity:
             self._alloc(2 * self.capacity)
         sl = slice(self.size, self.size + n)
         for k in self.shapes:
@@ -77,14 +86,23 @@ class OnlineBuffer:
         self._arrays[REWARD][sl] = np.asarray(frames[REWARD]).reshape(n)
         self._arrays[DONE][sl] = np.asarray(frames[DONE]).reshape(n)
         self._arrays[TASK_EMBEDDING][sl] = np.asarray(z, np.float32).reshape(1, self.z_dim)
-        self._arrays["has_next"][sl] = np.r_[np.ones(n - 1, bool), False]
+        self._arrays["has_next"][sl] = np.r_[np.ones(n - 1, bool), last]
         if self.returns is not None:
             from ..replay import returns_to_go
 
             self._arrays["mc_return"][sl] = returns_to_go(self._arrays[REWARD][sl], self._arrays["has_next"][sl],
                                                           *self.returns)  # fmt: skip
         self._arrays["backward"][sl] = backward
-        self.size += n
+        if last:  # the successor row: s' of the last frame, no action of its own, never sampled
+            end = self.size + n
+            for k in obs_keys:
+                self._arrays[k][end] = frames[next_key(k)][-1]
+            for k in (ACTION, REWARD, "mc_return", DONE, "has_next"):
+                self._arrays[k][end] = 0
+            self._arrays[TASK_EMBEDDING][end] = self._arrays[TASK_EMBEDDING][end - 1]
+            self._arrays["backward"][end] = backward
+        self.size += rows
+        self.num_frames += n
 
     def transition_indices(self, where: str | None = None) -> np.ndarray:
         """Frames that have a successor in their trajectory, in insertion order; ``where``: only those of

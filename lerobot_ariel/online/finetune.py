@@ -174,8 +174,9 @@ class Finetuner:
         obs, reason, cause = self.rule.start_trial(self.env, st.trial, d)  # line 4; cause: what a person fixes
         z = self.cem[d].sample(self.rng)  # line 5
         with self.actors.acting():  # line 6
+            # s' kept after every action, the last one too: a label given at the trial's end reaches the critic
             frames, _, success = rollout(self.env, self._actor(z, cfg.explore, self._controller(d)), obs,
-                                         cfg.trajectory_length, self.obs_keys)  # fmt: skip
+                                         cfg.trajectory_length, self.obs_keys, self.obs_keys)  # fmt: skip
         backward = d == BACKWARD  # line 7
         self.recorder.write(st.trial, frames, self.descriptions[d], z, backward, reason is not None)
         self.buffer.add_trajectory(frames, z, backward)

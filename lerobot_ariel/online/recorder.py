@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset_schema import DONE, FPS, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING, features
+from ..dataset_schema import DONE, FPS, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING, features, is_next_key, next_key
 from ..dataset_txn import DatasetTransaction
 from ..task_table import TASK_TABLE_FILE
 
@@ -30,7 +30,11 @@ _PARTIAL = ".partial"  # suffix of a pending trajectory still being written
 
 
 def online_features(obs_keys: list[str], image_size: int, z_dim: int) -> dict:
+    """The online dataset's features: the policy's observations, each also as it was after the action
+    (``observation.next_*``, images too), so the last action of every trial is a whole transition."""
     feats = {k: v for k, v in features(image_size).items() if k in obs_keys or not k.startswith("observation.")}
+    for k in obs_keys:
+        feats[next_key(k)] = dict(feats[k])
     feats[TASK_EMBEDDING] = {"dtype": "float32", "shape": (z_dim,), "names": None}
     feats[DIRECTION] = {"dtype": "int64", "shape": (1,), "names": None}
     feats[EXTERNAL_RESET] = {"dtype": "bool", "shape": (1,), "names": None}
@@ -83,6 +87,10 @@ class TrajectoryRecorder:
     def write(self, trial: int, frames: dict[str, np.ndarray], task: str, z: np.ndarray, backward: bool,
               external: bool) -> None:  # fmt: skip
         """Persist one finished trajectory now; append to the dataset every ``flush_every``."""
+        lacking = [k for k in self.feats if is_next_key(k) and k not in frames]
+        if lacking:  # before anything is written: the dataset would refuse it at the next append
+            raise ValueError(f"the trajectory lacks {', '.join(lacking)}: record it with practice.rollout(..., "
+                             "next_keys=<the observation keys>)")  # fmt: skip
         path = self.pending_dir / f"{trial:08d}.npz"
         tmp = path.with_name(path.name + _PARTIAL)
         with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
@@ -182,13 +190,15 @@ def read_dataset_trajectories(root: Path, repo_id: str, obs_keys: list[str]):
 
     table, _, _ = read_local_dataset(root)
     episode = np.asarray(table.column("episode_index"))
+    # a run started before the online data kept s' has no next columns: its last frames stay unsampled
+    nexts = [next_key(k) for k in obs_keys if next_key(k) in table.column_names]
     cols = {
         k: column_array(table, k)
-        for k in [*obs_keys, "action", REWARD, DONE, TASK_EMBEDDING, DIRECTION, EXTERNAL_RESET]
+        for k in [*obs_keys, *nexts, "action", REWARD, DONE, TASK_EMBEDDING, DIRECTION, EXTERNAL_RESET]
     }
     for ep in np.unique(episode):
         sl = np.flatnonzero(episode == ep)
-        frames = {k: cols[k][sl] for k in [*obs_keys, "action"]}
+        frames = {k: cols[k][sl] for k in [*obs_keys, *nexts, "action"]}
         frames[REWARD] = cols[REWARD][sl].reshape(-1).astype(np.float32)
         frames[DONE] = cols[DONE][sl].reshape(-1).astype(bool)
         yield (

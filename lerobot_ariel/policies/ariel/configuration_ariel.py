@@ -207,7 +207,7 @@ class ARIELConfig(PreTrainedConfig):
             return None
         if self.image_key is not None:
             return self.image_key
-        keys = sorted(self.image_features)
+        keys = sorted(k for k in self.image_features if not k.startswith("observation.next_"))  # s' is no input
         return keys[0] if keys else None
 
     def state_keys(self) -> list[str]:
