@@ -76,8 +76,9 @@ def test_a_label_at_the_trials_end_raises_the_critics_q_of_the_states_before_it(
     torch.manual_seed(0)
     feats = {"observation.state": PolicyFeature(FeatureType.STATE, (16,)),
              "observation.environment_state": PolicyFeature(FeatureType.ENV, (28,))}  # fmt: skip
-    cfg = ARIELConfig(encoder="mlp", input_features=feats, tasks=["a", "b", "c"], device="cpu", push_to_hub=False,
-                      output_features={"action": PolicyFeature(FeatureType.ACTION, (7,))}, mlp_hidden_dims=[64, 64])  # fmt: skip
+    action = {"action": PolicyFeature(FeatureType.ACTION, (7,))}
+    cfg = ARIELConfig(encoder="mlp", input_features=feats, output_features=action, tasks=["a", "b", "c"],
+                      device="cpu", push_to_hub=False, mlp_hidden_dims=[64, 64])  # fmt: skip
     policy = ARIELPolicy(cfg)
     keys = ["observation.state", "observation.environment_state"]
     buf = OnlineBuffer({k: (s,) for k, s in (("observation.state", 16), ("observation.environment_state", 28))}
