@@ -1,8 +1,12 @@
 """Sparse rewards for recorded demos (e.g. from ``lerobot-record``, which writes none).
 
 The paper's "reward query": one success label per episode, asked at the end of each trajectory.
-A successful episode gets ``next.reward = 1`` on its last frame; every episode gets
-``next.done = True`` on its last frame. The result is a new dataset (the source is only read),
+A successful episode gets ``next.reward = 1`` on its last two frames; every episode gets
+``next.done = True`` on its last frame. Two, because a recording holds no observation after its last
+action: the last frame's s' is padding, which the critic leaves out, so the transition that shows the critic
+the success is the one into the last recorded observation, the frame before (the label says the scene at
+the end is a success, and the last action keeps its reward for readers of the reward column).
+The result is a new dataset (the source is only read),
 with stats recomputed and the task table written. A recording of a ``widowx``/``widowx_sim`` robot
 (``lerobot-record``) names its state and action values like robot features (``ee_x.pos``, ``ee_x.vel``);
 the result carries the schema's names (``ee.x``, ``delta_x``), so it merges with the prior data.
@@ -104,8 +108,10 @@ def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[st
     table = task_table(list(ds.meta.tasks.index), directions, registry)
     episode = np.asarray(ds.hf_dataset.with_format("numpy")["episode_index"]).reshape(-1)
     last = np.r_[episode[1:] != episode[:-1], True]
+    before_last = np.r_[last[1:], False] & ~last  # the next frame ends the same episode
     reward = np.zeros((len(episode), 1), dtype=np.float32)
-    reward[last, 0] = [float(labels[int(e)]) for e in episode[last]]
+    for frames in (last, before_last):  # the transition into the last recorded observation, and the last one
+        reward[frames, 0] = [float(labels[int(e)]) for e in episode[frames]]
     done = last.reshape(-1, 1)
     new = add_features(
         ds,

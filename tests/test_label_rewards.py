@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from _cli import run_cli_warm
 
 
@@ -58,9 +59,17 @@ def test_labels_from_a_file(demos, tmp_path):
     hf = ds.hf_dataset.with_format("numpy")
     reward = np.asarray(hf["next.reward"]).reshape(-1)
     done = np.asarray(hf["next.done"]).reshape(-1)
-    # episodes of 4, 5, 6 frames: success 1, 0, 1 on the last frame only
+    # episodes of 4, 5, 6 frames: success 1, 0, 1 on the last two frames
     np.testing.assert_array_equal(np.nonzero(done)[0], [3, 8, 14])
-    np.testing.assert_array_equal(np.nonzero(reward)[0], [3, 14])
+    np.testing.assert_array_equal(np.nonzero(reward)[0], [2, 3, 13, 14])
+    # what the critic trains on: (s, s') through the ariel policy's delta indices; a padded s' is left out
+    # (the last frame of each episode), so a success reaches the critic only through the frame before it
+    labelled = LeRobotDataset("local/demos", root=out, delta_timestamps={
+        k: [0.0, 1 / ds.fps] for k in ("observation.state", "observation.images.top")})  # fmt: skip
+    rows = [labelled[i] for i in range(len(labelled))]
+    critic = [i for i, r in enumerate(rows) if r["next.reward"] > 0 and not r["observation.state_is_pad"][1]]
+    assert critic == [2, 13], critic
+    torch.testing.assert_close(rows[2]["observation.state"][1], rows[3]["observation.state"][0])
     assert "next.reward" in ds.meta.stats and "next.done" in ds.meta.stats
     assert _tool("validate", f"--dataset.root={out}").returncode == 0
     table = json.loads((out / "meta" / "ariel_tasks.json").read_text())
