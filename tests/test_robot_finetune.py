@@ -109,6 +109,9 @@ def test_bad_robot_and_reward_options_are_one_line_errors(offline_images, tmp_pa
     assert_one_line_error(res, "ariel-finetune", "--robot.image_size=48")
     res = run_cli_warm("ariel-finetune", *base, "--robot.type=widowx", "--robot.port=/dev/null", "--reward.source=sim")
     assert_one_line_error(res, "ariel-finetune", "--reward.source=sim needs --robot.type=widowx_sim")
+    res = run_cli_warm("ariel-finetune", *base, "--robot.type=widowx", "--robot.port=/dev/null",
+                       "--reward.source=person_in_sim")  # fmt: skip
+    assert_one_line_error(res, "ariel-finetune", "on a real arm use --reward.source=label")
     assert not (tmp_path / "ft").exists()
 
 
@@ -211,3 +214,63 @@ def test_widowx_sim_runs_the_same_loop_as_the_gym_env(offline_images, tmp_path):
     print(f"\nwidowx_sim vs gym env over 4 trials: tool position max {tool.max() * 1e3:.2f} mm, "
           f"actions max {np.abs(a_env - a_sim).max():.4f}")  # fmt: skip
     assert tool.max() < 2e-3
+
+
+def test_a_simulated_person_labels_only_the_trials_end_and_resets_only_when_asked():
+    """--reward.source=person_in_sim: no reward during the trial, the scene's success at its end as the label
+    (reaching the critic as the last action's reward, with its real s'), and no reset the loop did not ask for,
+    on the gym env's scene and on widowx_sim alike."""
+    from lerobot_ariel.dataset_schema import REWARD
+    from lerobot_ariel.online.buffer import OnlineBuffer
+    from lerobot_ariel.online.trial_env import RobotTrialEnv, SimSuccess, SimulatedPerson
+    from lerobot_ariel.practice import SimTrialEnv, rollout
+    from lerobot_ariel.robots.widowx_sim import WidowXSim, WidowXSimConfig
+    from lerobot_ariel.scripted import ScriptedPickPlacePolicy, ScriptedSettings
+
+    world = SimTrialEnv("duck_in_box", obs_type="state", seed=0)
+    robot = WidowXSim(WidowXSimConfig(task="duck_in_box", seed=0, reset_after_success_s=0.0))
+    robot.connect()
+    names = {"duck_in_box": "put the duck in the box", "duck_out_of_box": "take the duck out of the box"}
+    on_robot = RobotTrialEnv(robot, "duck_in_box", "duck_out_of_box", names, SimSuccess(robot))
+    keys = ["observation.state", "observation.environment_state"]
+    for inner, success_now, scene in ((world, lambda: world.env.scene.success(), world.env),
+                                      (on_robot, robot.success, robot._env())):  # fmt: skip
+        person = SimulatedPerson(inner, success_now)
+        obs = person.external_reset(seed=0)
+        script = ScriptedPickPlacePolicy(scene, ScriptedSettings(noise=0.0), seed=0)
+        obs_keys = keys if inner is world else keys[:1]
+        frames, _, success = rollout(person, lambda o: script(), obs, 40, obs_keys, obs_keys)
+        assert success and person.labels == 1
+        assert frames[REWARD][:-1].sum() == 0 and frames[REWARD][-1] == 1  # one label, on the last step
+        buf = OnlineBuffer({k: frames[k].shape[1:] for k in [*obs_keys, "action"]}, z_dim=2)
+        buf.add_trajectory(frames, np.eye(2)[0], backward=False)
+        sample = buf.sample(400, np.random.default_rng(0))
+        assert (sample[REWARD] > 0).any()  # the label is a transition the critic samples
+        scene.scene.sim.set_pose(scene.scene.target.uid, [2.0, 2.0, 0.02], [0, 0, 0, 1])  # knocked off the table
+        assert inner.needs_external_reset() and person.needs_external_reset() is None  # nobody watches the scene
+    robot.disconnect()
+
+
+def test_ariel_finetune_with_a_simulated_person_gets_labels_only(offline, tmp_path):
+    """The whole loop with --reward.source=person_in_sim on the gym env: rewards only on trials' last steps, as
+    many labels as trials, every external reset a scheduled one."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_ariel.online.config import FinetuneConfig, RewardSpec
+    from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.online.trial_env import SimulatedPerson
+
+    prior, policy_dir = offline
+    cfg = FinetuneConfig.build(
+        policy_dir, "duck_in_box", tmp_path / "run", prior_root=prior, total_trials=6, trajectory_length=6,
+        warmup_trajectories=2, updates_per_trajectory=1, batch_size=8, external_reset_every=3, eval_episodes=0,
+        eval_every=6, reward=RewardSpec(source="person_in_sim"),
+    )  # fmt: skip
+    ft = Finetuner(cfg)
+    assert isinstance(ft.env, SimulatedPerson)
+    st = ft.run(progress=False)
+    ft.close()
+    assert ft.env.labels == 6 and st.unscheduled_resets == 0 and st.scheduled_resets == 2
+    ds = LeRobotDataset("local/x", root=tmp_path / "run" / "online_data")
+    rewards = np.asarray(ds.hf_dataset.with_format("numpy")["next.reward"]).reshape(6, 6)
+    assert rewards[:, :5].sum() == 0 and rewards[:, 5].sum() == sum(st.successes.values())

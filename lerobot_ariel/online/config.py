@@ -29,7 +29,7 @@ class DatasetSpec:
         return self.repo_id is not None or self.root is not None
 
 
-REWARD_SOURCES = ("auto", "label", "classifier", "sim")
+REWARD_SOURCES = ("auto", "label", "classifier", "sim", "person_in_sim")
 # How the loop chooses z and who runs the backward trials; every baseline of the paper is one of these plus
 # data and reset settings (README "Baselines"): "ariel" CEM over z for both directions; "fixed_task" one
 # task vector per direction, never searched (Multi-task RL on reserved --policy.extra_tasks, the oracle
@@ -49,7 +49,9 @@ ARCHITECTURE = ("encoder", "num_critics", "critic_layer_norm", "mlp_hidden_dims"
 class RewardSpec:
     # On a robot: "label" (a person answers y/n at the end of each trial, the paper's reward query),
     # "classifier" (a LeRobot reward classifier: --reward.classifier_path), "sim" (widowx_sim's success
-    # test); "auto" is sim on widowx_sim, label on widowx. In the gym env the reward is always the sim's.
+    # test); "auto" is sim on widowx_sim, label on widowx. In the gym env the reward is the sim's at every step.
+    # "person_in_sim" (the gym env or widowx_sim): what a person at the arm gives, answered by the simulator:
+    # one success label at each trial's end, no per-step reward, a reset only when the loop asks for one.
     source: str = "auto"
     classifier_path: Path | None = None
     threshold: float = 0.5
@@ -144,6 +146,9 @@ class FinetuneConfig:
              "--reward.source=classifier needs --reward.classifier_path=<a reward classifier checkpoint>"),
             (self.reward.source != "sim" or self.robot is None or self.robot.type == "widowx_sim",
              "--reward.source=sim needs --robot.type=widowx_sim (a real arm has no simulator to ask)"),
+            (self.reward.source != "person_in_sim" or self.robot is None or self.robot.type == "widowx_sim",
+             "--reward.source=person_in_sim stands in for the person in sim: on a real arm use "
+             "--reward.source=label (you answer)"),
         ]  # fmt: skip
         for ok, msg in checks:
             if not ok:

@@ -112,6 +112,49 @@ def lerobot_reward_classifier(path: str, device: str = "cpu") -> Callable[[dict[
     return predict
 
 
+class SimulatedPerson(TrialEnv):
+    """A simulated world that gives only what a person at a real arm gives (``--reward.source=person_in_sim``).
+
+    No reward during a trial; at its end one success label, the simulator's success test of the scene as it
+    is then (the question the person answers); and no scene check between trials, so an external reset
+    happens only when the loop asks for one (every ``--external_reset_every`` trials), as on the arm, where
+    nobody watches the scene for the loop. The real-robot loop then runs unattended in sim, identical to
+    the arm's except for who answers. ``world`` is a ``SimTrialEnv`` or a ``widowx_sim`` ``RobotTrialEnv``;
+    ``success_now()`` is its success test of the current direction's task."""
+
+    def __init__(self, world: TrialEnv, success_now: Callable[[], bool]):
+        self.world, self.success_now = world, success_now
+        self.forward_task, self.backward_task = world.forward_task, world.backward_task
+        self.labels = 0  # questions answered, as a person would be asked them
+
+    def task_description(self, direction: str | None = None) -> str:
+        return self.world.task_description(direction)
+
+    def set_direction(self, direction: str) -> None:
+        super().set_direction(direction)
+        self.world.set_direction(direction)
+
+    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
+        return self.world.external_reset(seed)
+
+    def arm_reset(self) -> dict[str, Any]:
+        return self.world.arm_reset()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
+        obs, _ = self.world.step(action)
+        return obs, 0.0
+
+    def needs_external_reset(self) -> str | None:
+        return None
+
+    def end_trial(self, rewards: list[float]) -> bool:
+        self.labels += 1
+        return bool(self.success_now())
+
+    def close(self) -> None:
+        self.world.close()
+
+
 class RobotTrialEnv(TrialEnv):
     """A connected ``widowx``/``widowx_sim`` robot as a trial env.
 

@@ -13,7 +13,14 @@ from ..dataset_schema import FORWARD
 from ..practice import SimTrialEnv, TrialEnv
 from ..tasks import load_registry
 from .config import FinetuneConfig, FinetuneError
-from .trial_env import ClassifierReward, HumanSuccessLabel, RobotTrialEnv, SimSuccess, lerobot_reward_classifier
+from .trial_env import (
+    ClassifierReward,
+    HumanSuccessLabel,
+    RobotTrialEnv,
+    SimSuccess,
+    SimulatedPerson,
+    lerobot_reward_classifier,
+)
 
 
 def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[TrialEnv, TrialEnv | None]:
@@ -21,7 +28,9 @@ def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[Tr
     if cfg.robot is None:
         registry = load_registry(cfg.env.registry)  # --env.registry: the user's tasks beside the bundled ones
         env = SimTrialEnv(cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed, registry=registry)
-        ev = None
+        if cfg.reward.source == "person_in_sim":
+            env = SimulatedPerson(env, lambda world=env: world.env.scene.success())
+        ev = None  # evaluation asks the scene itself: it measures the policy, it is not part of the practice
         if cfg.eval_episodes:
             ev = SimTrialEnv(
                 cfg.env.task, obs_type=obs_type, image_size=image_size, seed=cfg.seed + 1, registry=registry
@@ -37,6 +46,8 @@ def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[Tr
     if robot_image != image_size:
         raise FinetuneError(f"the policy takes {image_size} px images: pass --robot.image_size={image_size}")
     env = _robot_world(cfg, cfg.robot, cfg.seed)
+    if cfg.reward.source == "person_in_sim":
+        env = SimulatedPerson(env, env.robot.success)
     ev = None
     if cfg.eval_episodes:
         if cfg.robot.type == "widowx_sim":
@@ -64,7 +75,7 @@ def _robot_world(cfg: FinetuneConfig, robot_cfg, seed: int) -> RobotTrialEnv:
     source = cfg.reward.source
     if source == "auto":
         source = "sim" if robot_cfg.type == "widowx_sim" else "label"
-    if source == "sim":
+    if source in ("sim", "person_in_sim"):  # the stand-in person wraps the world (make_worlds); eval asks the sim
         reward = SimSuccess(robot)
     elif source == "classifier":
         reward = ClassifierReward(lerobot_reward_classifier(str(cfg.reward.classifier_path), cfg.device),
