@@ -54,7 +54,9 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         "backward_controller": ["ARIEL"],
         "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
         "online_updates": ["CEM alone", "ARIEL, --preset=paper", "ARIEL, today's default", "RLPD critics, UTD 4",
-                           "RLPD critics, 10 updates per trial", "Cal-QL critics", "ARIEL, --policy.advantage=td"],
+                           "RLPD critics, 10 updates per trial", "Cal-QL critics", "ARIEL, --policy.advantage=td",
+                           "CEM alone, mean actions", "ARIEL, --policy.advantage=td, mean actions",
+                           "ARIEL, today's default, mean actions"],
     }
     for name, labels in expect.items():
         text = (root / "reports" / f"{name}.md").read_text()
@@ -91,6 +93,7 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert configs["cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0
     assert configs["paper_duck_in_box_seed0"]["preset"] == "paper"
     assert configs["td_advantage_duck_in_box_seed0"]["policy"]["advantage"] == "td"  # an online flag, the shared policy
+    assert configs["td_mean_duck_in_box_seed0"]["explore"] is False
     for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
         policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
         assert f"offline/prior_{name}-" in str(policy)
@@ -191,6 +194,10 @@ def test_bad_input_is_one_line(tmp_path):
          "experiment 'x': protocol: 'longest' is no section of scale 'cpu'"),
         ("targets: [duck_in_box]\nmethods: {m: {policy: prior, train: [1]}}",
          "method 'm': train must be a mapping of lerobot-train flags"),
+        ("targets: [duck_in_box]\nmethods: {m: {policy: prior, baseline: cem}}",
+         "method 'm': baseline 'cem' is not a method of it"),
+        ("targets: [duck_in_box]\nbest_prior_skill: maybe\nmethods: {m: {policy: prior}}",
+         "best_prior_skill is true or false"),
     ]  # fmt: skip
     for i, (body, msg) in enumerate(bad_files):
         path = tmp_path / f"bad{i}.yaml"
@@ -300,6 +307,6 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     assert "| best prior skill in hindsight | cube_on_plate | 2/2 | | | **0.60 ± 0.05 (± 0.05)** |" in text
     # TD minus CEM alone: 0.2 and 0.3 -> 0.25 ± 0.05; binomial sqrt(.21/50 + .25/50 + .09/50 + .24/50) / 2 = 0.0628
     # TD minus the best prior skill: 0.15 and 0.25 -> 0.20 ± 0.05; sqrt(.21+.2475+.09+.2275)/50 / 2 = 0.0626
-    row = next(line for line in text.splitlines() if line.startswith("| ARIEL, --policy.advantage=td | 0."))
-    assert row == ("| ARIEL, --policy.advantage=td | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), n=2 | "
-                   "0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row
+    row = next(line for line in text.splitlines() if line.startswith("| ARIEL, --policy.advantage=td | CEM alone |"))
+    assert row == ("| ARIEL, --policy.advantage=td | CEM alone | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
+                   "n=2 | 0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row

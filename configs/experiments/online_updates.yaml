@@ -20,6 +20,16 @@ protocol: long_online
 best_prior_skill: true
 methods:
   cem_alone: {label: CEM alone, policy: prior, finetune: {updates_per_trajectory: 0}}
+  # Added 2026-12-20, after the first CEM-alone runs on these targets: with sampled actions in the training trials
+  # (--explore=true, the default) they needed 12-15 unscheduled resets per 100 trials. The same methods with the
+  # mean action, as the quickstart runs them: its settings, tuned on lego_in_pot and duck_in_box on 2026-12-19;
+  # nothing here is chosen on these targets. Each is compared with the CEM alone that acts as it does (baseline).
+  cem_alone_mean: {label: "CEM alone, mean actions", policy: prior,
+                   finetune: {updates_per_trajectory: 0, explore: false}}
+  td_mean: {label: "ARIEL, --policy.advantage=td, mean actions", policy: prior, baseline: cem_alone_mean,
+            finetune: {policy.advantage: td, explore: false}}
+  default_mean: {label: "ARIEL, today's default, mean actions", policy: prior, baseline: cem_alone_mean,
+                 finetune: {explore: false}}
   paper: {label: "ARIEL, --preset=paper", policy: prior, finetune: {preset: paper}}
   default: {label: "ARIEL, today's default", policy: prior}
   # RLPD's critics (LayerNorm, 10 critics, the target from 2 drawn per update, the actor on their mean),

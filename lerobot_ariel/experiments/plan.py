@@ -44,6 +44,9 @@ class MethodSpec:
     # lerobot-train flags over the scale's for this method's offline policy (e.g. policy.num_critics: 10): the
     # method then trains a policy of its own, named after it
     train: dict = field(default_factory=dict)
+    # the method the report subtracts (what this one adds over it, paired by seed): e.g. the CEM alone that
+    # acts as this method does; "" is the experiment's cem_alone, when it has one
+    baseline: str = ""
 
 
 @dataclass
@@ -122,7 +125,7 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
     for name, m in (data["methods"] or {}).items():
         if not isinstance(m, dict) or m.get("policy") not in POLICIES:
             raise ExperimentError(f"{where}: method {name!r} needs policy: one of {', '.join(POLICIES)}")
-        unknown = [k for k in m if k not in ("label", "policy", "finetune", "data", "train")]
+        unknown = [k for k in m if k not in ("label", "policy", "finetune", "data", "train", "baseline")]
         if unknown:
             raise ExperimentError(f"{where}: method {name!r} has unknown field {unknown[0]!r}")
         if not isinstance(m.get("finetune") or {}, dict):
@@ -133,8 +136,11 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
             raise ExperimentError(f"{where}: method {name!r}: data names a section of the scale (scales.yaml)")
         methods[name] = MethodSpec(
             name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}), m.get("data", ""),
-            dict(m.get("train") or {}),
+            dict(m.get("train") or {}), str(m.get("baseline", "")),
         )  # fmt: skip
+    for name, m in methods.items():
+        if m.baseline and m.baseline not in methods:
+            raise ExperimentError(f"{where}: method {name!r}: baseline {m.baseline!r} is not a method of it")
     if not methods:
         raise ExperimentError(f"{where}: no methods")
     objects = list(data.get("objects") or [])

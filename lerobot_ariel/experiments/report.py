@@ -222,26 +222,36 @@ def _online_table(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
 
 
 def _differences(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
-    """Each method's success at the end minus CEM alone's (same seed, same layouts) and minus the best prior
-    skill's: what the updates add. Paired by seed; ± over seeds, with the binomial standard error in brackets."""
+    """Each method's success at the end minus its baseline's (a method's ``baseline``, else the experiment's
+    cem_alone: same seed, same layouts) and minus the best prior skill's: what the updates add. Paired by seed;
+    ± over seeds, with the binomial standard error in brackets."""
     key = "backward_success" if exp.kind == "backward" else "forward_success"
     direction = "backward" if exp.kind == "backward" else "forward"
+
+    def baseline(m):
+        name = m.baseline or "cem_alone"
+        return name if name in exp.methods and name != m.name else None
+
+    references = {"cem_alone", *(baseline(m) for m in exp.methods.values())}
+    others = [m for m in exp.methods.values() if m.name not in references]
     refs = {}
-    if "cem_alone" in exp.methods:
-        refs["CEM alone"] = lambda t, s: _final_of(runs, "cem_alone", t, s, key)
+    if any(baseline(m) for m in others):
+        refs["its CEM alone"] = lambda m, t, s: _final_of(runs, baseline(m), t, s, key) if baseline(m) else None
     if exp.best_prior_skill:
-        refs["the best prior skill"] = lambda t, s: skills.get(t, {}).get(s, {}).get("best", {}).get(direction, {}).get(
-            "success"
+        refs["the best prior skill"] = lambda m, t, s: (
+            skills.get(t, {}).get(s, {}).get("best", {}).get(direction, {}).get("success")
         )
-    others = [m for m in exp.methods.values() if m.name != "cem_alone"]
     if not refs or not others:
         return []
     lines = [
         "",
-        f"What each method adds at the end ({direction}), paired by seed: its success minus the reference's:",
+        f"What each method adds at the end ({direction}), paired by seed: its success minus the reference's (its CEM "
+        "alone: the method's `baseline`, else CEM alone; the same seeds, hence the same evaluation layouts):",
         "",
-        "| method | " + " | ".join(f"{t}: − {ref}" for ref in refs for t in [*exp.targets, "all"]) + " |",
-        "|---|" + "---:|" * (len(refs) * (len(exp.targets) + 1)),
+        "| method | its CEM alone | "
+        + " | ".join(f"{t}: − {ref}" for ref in refs for t in [*exp.targets, "all"])
+        + " |",
+        "|---|---|" + "---:|" * (len(refs) * (len(exp.targets) + 1)),
     ]
     for m in others:
         cells = []
@@ -250,7 +260,7 @@ def _differences(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
                 diffs, var = [], []
                 for tt in exp.targets if t == "all" else [t]:
                     for seed, r in runs.get((m.name, tt), {}).items():
-                        mine, theirs = _final(r, key) if r["done"] else None, ref(tt, seed)
+                        mine, theirs = _final(r, key) if r["done"] else None, ref(m, tt, seed)
                         if mine is None or theirs is None:
                             continue
                         n = r["episodes"]
@@ -261,7 +271,8 @@ def _differences(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
                     continue
                 b = float(np.sqrt(np.nansum(var)) / len(diffs))
                 cells.append(f"{fmt(diffs)} (± {b:.2f}), n={len(diffs)}")
-        lines.append(f"| {m.label} | " + " | ".join(cells) + " |")
+        base = exp.methods[baseline(m)].label if baseline(m) else "-"
+        lines.append(f"| {m.label} | {base} | " + " | ".join(cells) + " |")
     return lines
 
 
