@@ -34,13 +34,13 @@ from .dataset_schema import (
     image_key,
     other_direction,
 )
-from .dataset_txn import atomic_write_text, fsync_dir, fsync_tree
+from .dataset_txn import PARTIAL, atomic_write_npz, atomic_write_text, fsync_dir, fsync_tree
 from .practice import ResetFreeRule, SimTrialEnv, rollout
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .task_table import write_task_table
 from .tasks import TaskError, TaskRegistry, load_registry
 
-_PARTIAL = ".partial"  # a trajectory file still being written
+_PARTIAL = PARTIAL  # a trajectory file still being written
 
 
 @dataclass
@@ -150,13 +150,10 @@ class PairLog:
 
     def write(self, frames: dict[str, np.ndarray], task: str, description: str, segment: int, success: bool) -> None:
         path = self.dir / f"{len(self.records):07d}.npz"
-        tmp = path.with_name(path.name + _PARTIAL)
-        with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
-            np.savez(fh, task=np.asarray(task), description=np.asarray(description), segment=np.asarray(segment),
-                     success=np.asarray(success), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
-            fh.flush()
-            os.fsync(fh.fileno())  # on disk before done.json can vouch for it, power cut or not
-        os.replace(tmp, path)
+        # on disk before done.json can vouch for it
+        atomic_write_npz(path, task=np.asarray(task), description=np.asarray(description),
+                         segment=np.asarray(segment), success=np.asarray(success),
+                         **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
         self.records.append({"task": task, "segment": segment, "success": success, "digest": _digest(frames)})
 
     def truncate(self, n: int) -> None:

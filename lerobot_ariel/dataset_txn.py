@@ -19,6 +19,8 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+
 
 def fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
@@ -37,6 +39,20 @@ def atomic_write_text(path: Path, text: str) -> None:
         os.fsync(fh.fileno())
     os.replace(tmp, path)
     fsync_dir(path.parent)
+
+
+PARTIAL = ".partial"  # the suffix of a file atomic_write_npz is still writing: a reader drops it on recovery
+
+
+def atomic_write_npz(path: Path, **arrays) -> None:
+    """``path`` appears whole or not at all (a kill mid-write leaves ``<path>.partial``), on disk when this
+    returns, power cut or not: one trajectory of ariel-collect's log or of ariel-finetune's pending trials."""
+    tmp = path.with_name(path.name + PARTIAL)
+    with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
+        np.savez(fh, **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
 
 
 def fsync_tree(root: Path) -> None:

@@ -53,12 +53,17 @@ class RNDNovelty(nn.Module):
         return float(loss.detach())
 
     def _track(self, err: torch.Tensor) -> None:
-        n, mean, var = float(len(err)), err.mean(), err.var(unbiased=False)
-        total = self.count + n
-        delta = mean - self.err_mean
-        self.err_mean += delta * n / total
-        self.err_var.copy_((self.err_var * self.count + var * n + delta.pow(2) * self.count * n / total) / total)
-        self.count.copy_(total)
+        # gymnasium's running-moments update (the one its RunningMeanStd uses), not that class itself: the
+        # moments stay buffers of this module, so the perturbation agent's checkpoint saves and restores them
+        from gymnasium.wrappers.utils import update_mean_var_count_from_moments
+
+        mean, var, count = update_mean_var_count_from_moments(
+            float(self.err_mean), float(self.err_var), float(self.count),
+            float(err.mean()), float(err.var(unbiased=False)), len(err),
+        )  # fmt: skip
+        self.err_mean.fill_(mean)
+        self.err_var.fill_(var)
+        self.count.fill_(count)
 
 
 def _input_net(policy) -> nn.Module:

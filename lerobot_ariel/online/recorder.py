@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from ..dataset_schema import DONE, FPS, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING, features, is_next_key, next_key
-from ..dataset_txn import DatasetTransaction
+from ..dataset_txn import PARTIAL, DatasetTransaction, atomic_write_npz
 from ..task_table import TASK_TABLE_FILE
 
 DIRECTION = "direction"  # 0 forward, 1 backward
 EXTERNAL_RESET = "external_reset"  # the trajectory started right after an external reset
-_PARTIAL = ".partial"  # suffix of a pending trajectory still being written
+_PARTIAL = PARTIAL  # suffix of a pending trajectory still being written
 
 
 def online_features(obs_keys: list[str], image_size: int, z_dim: int) -> dict:
@@ -91,14 +91,9 @@ class TrajectoryRecorder:
         if lacking:  # before anything is written: the dataset would refuse it at the next append
             raise ValueError(f"the trajectory lacks {', '.join(lacking)}: record it with practice.rollout(..., "
                              "next_keys=<the observation keys>)")  # fmt: skip
-        path = self.pending_dir / f"{trial:08d}.npz"
-        tmp = path.with_name(path.name + _PARTIAL)
-        with open(tmp, "wb") as fh:  # a file object, so numpy does not append ".npz" to the name
-            np.savez(fh, task=np.asarray(task), z=np.asarray(z, np.float32), backward=np.asarray(backward),
-                     external=np.asarray(external), **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        atomic_write_npz(self.pending_dir / f"{trial:08d}.npz", task=np.asarray(task), z=np.asarray(z, np.float32),
+                         backward=np.asarray(backward), external=np.asarray(external),
+                         **{f"f:{k}": v for k, v in frames.items()})  # fmt: skip
         if len(self.pending()) >= self.flush_every:
             self.flush()
 
