@@ -58,7 +58,7 @@ class CollectionConfig:
     use_videos: bool = False
     with_images: bool = True  # False: state-only data (no camera), for state-based training
     align_yaw: bool = True  # False: the paper's scripted policy, which never turns the gripper
-    next_observations: bool = False  # also store s' of the state keys (observation.next_*)
+    next_observations: bool = False  # also store s' of every observation (observation.next_*, camera images too)
     wrong_place_prob: float = 0.0  # fraction of trajectories that carry the object to the wrong place
     registry: str | None = None  # a user's task registry file, extending the bundled one (tasks.load_registry)
 
@@ -241,7 +241,7 @@ def collect_pair(forward: str, cfg: CollectionConfig, log: PairLog, seed: int, p
         if progress is not None:
             progress(first)
     keys = [*map(image_key, cfg.cameras), STATE, ENV_STATE]
-    next_keys = NEXT_STATE_KEYS if cfg.next_observations else ()
+    next_keys = (*NEXT_STATE_KEYS, *map(image_key, cfg.cameras)) if cfg.next_observations else ()
     try:
         for index in range(first, 2 * cfg.trajectories_per_task):
             # the segment's own seeds: an external reset here reseeds the scene and the scripted policy

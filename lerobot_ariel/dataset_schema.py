@@ -120,7 +120,8 @@ def features(
             DONE: {"dtype": "bool", "shape": (1,), "names": None},
         }
     )
-    if next_observations:  # s' stored beside s: state-based training then needs no delta-index queries
-        for key in NEXT_STATE_KEYS:
+    if next_observations:  # s' stored beside s: training then needs no delta-index queries, and the last action
+        # of every episode is a whole transition (its s' exists nowhere else)
+        for key in [*NEXT_STATE_KEYS, *map(image_key, cameras)]:
             feats[next_key(key)] = dict(feats[key])
     return feats

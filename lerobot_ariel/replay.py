@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .dataset_schema import DONE, REWARD, is_image_key
+from .dataset_schema import DONE, REWARD, is_image_key, next_key
 
 NUMERIC = ("observation.state", "observation.environment_state", "action")
 
@@ -32,13 +32,19 @@ class TransitionStore:
     _per_task: list[np.ndarray] = field(init=False, repr=False)
 
     mc_return: np.ndarray | None = None  # (N,) float32 once ``with_returns`` is called (Cal-QL's floor)
+    # The observation after each episode's last action, from the dataset's observation.next_* columns: the last
+    # frames are then transitions too (has_next True), their s' read here. Key -> (episodes, ...), and per frame
+    # the row of its episode's here, or -1 for frames whose successor is the next frame.
+    last_next: dict[str, np.ndarray] | None = None
+    last_row: np.ndarray | None = None
 
     def __post_init__(self):
         self._per_task = [np.flatnonzero((self.task_index == i) & self.has_next) for i in range(len(self.tasks))]
 
     def with_returns(self, gamma: float, horizon: int) -> TransitionStore:
         """Compute each frame's Monte-Carlo return (``returns_to_go``); ``gather`` then includes it."""
-        self.mc_return = returns_to_go(self.reward, self.has_next, gamma, horizon)
+        continues = self.has_next if self.last_row is None else self.last_row < 0  # within the frame's episode
+        self.mc_return = returns_to_go(self.reward, continues, gamma, horizon)
         return self
 
     def __len__(self) -> int:
@@ -56,13 +62,21 @@ class TransitionStore:
 
     def gather(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """(s, a, r, s', done) for transition indices ``idx``; observations keep their dataset keys."""
-        nxt = idx + 1
+        nxt = np.minimum(idx + 1, len(self) - 1)
+        ends = np.flatnonzero(self.last_row[idx] >= 0) if self.last_row is not None else np.zeros(0, int)
+
+        def after(k, v):  # s': the next frame's observation, or the episode's kept last one
+            out = v[nxt]
+            if len(ends):
+                out[ends] = self.last_next[k][self.last_row[idx[ends]]]
+            return out
+
         batch = {k: v[idx] for k, v in self.images.items()}
-        batch.update({f"next.{k}": v[nxt] for k, v in self.images.items()})
+        batch.update({f"next.{k}": after(k, v) for k, v in self.images.items()})
         for k, v in self.numeric.items():
             batch[k] = v[idx]
             if k != "action":
-                batch[f"next.{k}"] = v[nxt]
+                batch[f"next.{k}"] = after(k, v)
         batch[REWARD] = self.reward[idx]
         batch[DONE] = self.done[idx]
         batch["task_index"] = self.task_index[idx]
@@ -183,13 +197,26 @@ def load_transition_store(root: str | Path, repo_id: str = "local/dataset") -> T
         raise ValueError(f"{root}: video features are not supported by the in-memory store yet; collect with images")
     episode = np.asarray(table.column("episode_index"))
     numeric = {k: column_array(table, k).astype(np.float32) for k in NUMERIC if k in feats}
+    has_next = np.r_[episode[1:] == episode[:-1], False]
+    last_next = last_row = None
+    obs = [*cams, *(k for k in numeric if k != "action")]
+    if all(next_key(k) in feats for k in obs):  # s' kept for every frame: the last ones are transitions too
+        ends = np.flatnonzero(~has_next)
+        tail = table.take(ends)  # only these rows of the s' columns: s' of other frames is the next frame
+        last_next = {k: column_array(tail, next_key(k)) for k in obs}
+        last_next = {k: v.astype(np.float32) if k in numeric else v for k, v in last_next.items()}
+        last_row = np.full(len(episode), -1, np.int64)
+        last_row[ends] = np.arange(len(ends))
+        has_next = np.ones(len(episode), bool)
     store = TransitionStore(
         images={k: column_array(table, k) for k in cams},
         numeric=numeric,
         reward=np.asarray(table.column(REWARD), dtype=np.float32).reshape(-1),
         done=np.asarray(table.column(DONE)).reshape(-1).astype(bool),
         task_index=np.asarray(table.column("task_index")).astype(np.int16),
-        has_next=np.r_[episode[1:] == episode[:-1], False],
+        has_next=has_next,
         tasks=tasks,
+        last_next=last_next,
+        last_row=last_row,
     )
     return store

@@ -44,6 +44,13 @@ def image_data(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.fixture(scope="module")
+def image_next_data(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "images_next"
+    collect_tiny(root, "duck_in_bowl", 2, 6, "local/tiny_images_next", 1, "--next_observations=true")
+    return root
+
+
 def _train(data: Path, out: Path, *flags, env: dict | None = None, warm: bool = False):
     args = ("lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
             f"--output_dir={out}", *flags)  # fmt: skip
@@ -123,6 +130,25 @@ def test_next_observation_columns_train_and_eval(state_next_data, state_data, tm
                  "--batch_size=4", "--steps=2")  # fmt: skip
     assert_one_line_error(res, "lerobot-train", "ariel-collect --next_observations=true")
     assert not (tmp_path / "bad" / "checkpoints").exists()
+
+
+def test_an_image_policy_trains_on_next_observation_columns(image_next_data, tmp_path):
+    """ariel-collect --next_observations=true keeps s' of the camera too, so an image policy trains with
+    --policy.next_observations=columns: no delta-index query, and the last action of each episode, whose s'
+    exists nowhere else, is a transition the critic sees."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/tiny_images_next", root=image_next_data)
+    for t in (0, 3, 7):  # s' of a frame is the next frame of its episode (episodes of 6 frames)
+        assert bool((ds[t]["observation.next_images.top"] == ds[t + 1]["observation.images.top"]).all())
+        assert bool((ds[t]["observation.next_state"] == ds[t + 1]["observation.state"]).all())
+    assert not bool((ds[5]["observation.next_images.top"] == ds[6]["observation.images.top"]).all())  # its own
+    out = tmp_path / "train"
+    res = _train(image_next_data, out, "--policy.next_observations=columns", "--batch_size=8", "--steps=2",
+                 "--save_freq=2")  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
+    assert config["next_observations"] == "columns" and config["encoder"] == "cnn"
 
 
 def test_train_and_eval_image_policy(image_data, tmp_path):

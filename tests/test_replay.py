@@ -62,3 +62,24 @@ def test_monte_carlo_returns_of_the_store_and_of_the_dataset_table_agree(dataset
     batch = store.gather(np.array([2, 9]))
     np.testing.assert_allclose(batch["mc_return"], store.mc_return[[2, 9]])
     assert int(ds[9]["index"]) == 9  # lerobot-train's batches carry the frame's global index
+
+
+def test_with_next_observation_columns_the_last_frames_are_transitions_too(tmp_path):
+    """A dataset with s' columns (ariel-collect --next_observations=true): the store samples every frame, and the
+    s' of an episode's last frame comes from its column (it exists nowhere else); returns stay within episodes."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = tmp_path / "prior"
+    collect_tiny(root, "duck_in_bowl", 2, 5, "local/replay_next", 1, "--next_observations=true")
+    ds = LeRobotDataset("local/replay_next", root=root)
+    store = load_transition_store(root, "local/replay_next").with_returns(0.9, 5)
+    assert store.has_next.all() and len(np.concatenate([store.task_indices(i) for i in range(2)])) == 20
+    batch = store.gather(np.array([4, 3]))  # the first episode's last frame, and the one before
+    last = ds[4]
+    img = (last["observation.next_images.top"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+    np.testing.assert_array_equal(batch["next.observation.images.top"][0], img)
+    np.testing.assert_allclose(batch["next.observation.state"][0], last["observation.next_state"].numpy())
+    np.testing.assert_array_equal(batch["next.observation.images.top"][1], store.images["observation.images.top"][4])
+    ep = store.reward[:5].astype(float)
+    np.testing.assert_allclose(store.mc_return[:5], [sum(0.9**k * ep[t + k] for k in range(5 - t)) for t in range(5)],
+                               rtol=1e-6)  # fmt: skip

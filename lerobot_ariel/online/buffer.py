@@ -152,17 +152,22 @@ def to_policy_batch(
     parts: list[dict[str, np.ndarray]], obs_keys: list[str], next_columns: bool = False
 ) -> dict[str, torch.Tensor]:
     """Concatenate sampled parts into the batch layout lerobot-train gives the ariel policy: (s, s') on every
-    observation key, or (``next_columns``, state-only policies) s on the key and s' on ``observation.next_*``."""
+    observation key, or (``next_columns``) s on the key and s' on ``observation.next_*``."""
     batch: dict[str, torch.Tensor] = {}
     n = sum(len(p[REWARD]) for p in parts)
     for key in obs_keys:
         s = np.concatenate([p[key] for p in parts])
         s2 = np.concatenate([p[f"next.{key}"] for p in parts])
+        image = key.startswith("observation.images.")
         if next_columns:
-            batch[key], batch[next_key(key)] = torch.from_numpy(s), torch.from_numpy(s2)
+            if image:  # (B, 3, H, W) in [0, 1], as LeRobot loads an image column
+                s, s2 = (torch.from_numpy(x).permute(0, 3, 1, 2).float().div_(255.0) for x in (s, s2))
+            else:
+                s, s2 = torch.from_numpy(s), torch.from_numpy(s2)
+            batch[key], batch[next_key(key)] = s, s2
             continue
         x = torch.from_numpy(np.stack([s, s2], 1))
-        if key.startswith("observation.images."):
+        if image:
             x = x.permute(0, 1, 4, 2, 3).float().div_(255.0)  # (B, 2, 3, H, W) in [0, 1], as LeRobot loads
         batch[key] = x
         batch[f"{key}_is_pad"] = torch.zeros(n, 2, dtype=torch.bool)

@@ -221,11 +221,6 @@ class ARIELConfig(PreTrainedConfig):
         feats = self.input_features or {}
         if self.action_feature is None:
             raise ARIELConfigError("the ariel policy needs an 'action' feature")
-        if self.next_observations == "columns" and self.encoder != "mlp":
-            raise ARIELConfigError(
-                "policy.next_observations=columns is for state-only policies (--policy.encoder=mlp); "
-                "image policies take s' through delta indices"
-            )
         if self.encoder == "cnn":
             key = self.camera_key
             if key is None or key not in feats:

@@ -393,10 +393,7 @@ class ARIELPolicy(PreTrainedPolicy):
             if columns:  # s' from its own column, normalised by the preprocessor with s's statistics
                 nkey = next_key(key)
                 if nkey not in batch:
-                    raise ARIELConfigError(
-                        f"the batch has no {nkey!r}: policy.next_observations=columns needs data collected with "
-                        "ariel-collect --next_observations=true (or use --policy.next_observations=delta)"
-                    )
+                    raise ARIELConfigError(self._columns_msg(nkey))
                 x = batch[nkey]
             else:
                 if key not in batch:
@@ -406,9 +403,10 @@ class ARIELPolicy(PreTrainedPolicy):
         parts.append(self.task_vectors(batch, step))
         image = None
         if self.camera_key is not None:
-            if self.camera_key not in batch:
-                raise ARIELConfigError(self._needs_msg(self.camera_key))
-            image = self._at(batch[self.camera_key], step, 3).float()
+            key = next_key(self.camera_key) if columns else self.camera_key
+            if key not in batch:
+                raise ARIELConfigError(self._columns_msg(key) if columns else self._needs_msg(key))
+            image = self._at(batch[key], None if columns else step, 3).float()
             size = self.config.image_size
             if tuple(image.shape[-3:]) != (3, size, size):
                 raise ARIELConfigError(
@@ -427,6 +425,11 @@ class ARIELPolicy(PreTrainedPolicy):
                 "does this) so every observation key is (s, s')"
             )
         return x
+
+    @staticmethod
+    def _columns_msg(key: str) -> str:
+        return (f"the batch has no {key!r}: policy.next_observations=columns needs data collected with "
+                "ariel-collect --next_observations=true (or use --policy.next_observations=delta)")  # fmt: skip
 
     def _has_next(self, batch: dict) -> Tensor:
         if self.config.next_observations == "columns":  # every row holds its real s'
@@ -494,7 +497,8 @@ def adopt_dataset(config: ARIELConfig, meta) -> None:
                 "to [-1, 1]; rescale the actions to [-1, 1]"
             )
     if config.next_observations == "columns":
-        missing = [next_key(k) for k in config.state_keys() if next_key(k) not in meta.features]
+        observed = [*config.state_keys(), *([config.camera_key] if config.camera_key else [])]
+        missing = [next_key(k) for k in observed if next_key(k) not in meta.features]
         if missing:
             raise ARIELConfigError(
                 f"dataset {meta.repo_id} has no {' or '.join(missing)}: policy.next_observations=columns needs "
