@@ -47,7 +47,8 @@ def test_recorded_demos_become_ariel_data_and_train_and_finetune(recorded, offli
     d = LeRobotDataset("local/demos", root=demos)
     rewards = np.asarray(d.hf_dataset.with_format("numpy")["next.reward"]).reshape(-1)
     episode = np.asarray(d.hf_dataset.with_format("numpy")["episode_index"]).reshape(-1)
-    assert rewards.sum() == 1 and rewards[episode == 0][-1] == 1
+    # the success on the last two frames: the last one's s' is padding, the one before it reaches the critic
+    assert rewards.sum() == 2 and list(rewards[episode == 0][-2:]) == [1, 1]
 
     merged = tmp_path / "merged"
     res = run_cli("ariel-dataset", "merge", f"--dataset.roots=[{prior},{demos}]", f"--output.root={merged}",
