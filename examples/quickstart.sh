@@ -4,9 +4,9 @@
 #   2. train the ariel policy offline with lerobot-train (the state-based CPU recipe's 3,000 steps at a quarter
 #      of its batch: about the time 1,000 full batches take, and a reset skill the online phase can use,
 #      benchmarks/RESULTS.md "quickstart"),
-#   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings; the
-#      training trials act with the mean action, --explore=false: with this short offline phase the sampled
-#      actions succeed too rarely for CEM to refit, benchmarks/RESULTS.md "quickstart"),
+#   3. fine-tune it online, reset-free, on a held-out task with ariel-finetune (CEM over task embeddings and the
+#      default preset's updates: the TD advantage, training trials acting with the mean action; README "What the
+#      updates add"),
 #   4. beside it, the same online run with no gradient updates (CEM alone, run in parallel) and the offline
 #      policy with each forward prior task vector held fixed (the best prior skill in hindsight), then
 #   5. print the before/after table with those rows: episodic success of the target task and its reset task, 50
@@ -45,7 +45,7 @@ POLICY="$OUT/offline/checkpoints/last/pretrained_model"
 online() {  # the quickstart's online settings; extra flags go on
   .venv/bin/ariel-finetune --policy.path="$POLICY" --env.type=ariel_widowx --env.task="$TARGET" \
     --prior.root="$OUT/prior" --total_trials="$TRIALS" --external_reset_every=40 --warmup_trajectories=20 \
-    --updates_per_trajectory=10 --explore=false --eval_every=100 --eval_episodes="$EPISODES" "$@"
+    --updates_per_trajectory=10 --eval_every=100 --eval_episodes="$EPISODES" "$@"
 }
 # CEM alone (the same seed, so the same trials until the first update and the same evaluation layouts) on one core
 OMP_NUM_THREADS=1 online --output_dir="$OUT/finetune_cem_alone" --updates_per_trajectory=0 > "$OUT/cem_alone.log" 2>&1 &

@@ -53,10 +53,13 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         ],
         "backward_controller": ["ARIEL"],
         "transfer_with_demos": ["ARIEL (prior + demos)", "Demos only"],
-        "online_updates": ["CEM alone", "ARIEL, --preset=paper", "ARIEL, today's default", "RLPD critics, UTD 4",
-                           "RLPD critics, 10 updates per trial", "Cal-QL critics", "ARIEL, --policy.advantage=td",
-                           "CEM alone, mean actions", "ARIEL, --policy.advantage=td, mean actions",
-                           "ARIEL, today's default, mean actions"],
+        "online_updates": [
+            "CEM alone, sampled actions", "ARIEL, --preset=paper", "RLPD critics, UTD 4",
+            "ARIEL: Q advantage, sampled actions (the default until 2026-12-20)", "RLPD critics, 10 updates per trial",
+            "Cal-QL critics", "ARIEL: TD advantage, sampled actions", "CEM alone, mean actions",
+            "ARIEL: TD advantage, mean actions (the default since 2026-12-20)",
+            "ARIEL: Q advantage, mean actions (the quickstart until 2026-12-20)",
+        ],
     }
     for name, labels in expect.items():
         text = (root / "reports" / f"{name}.md").read_text()
@@ -68,7 +71,7 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     # the best prior skill in hindsight ran as jobs of its own, and the report compares with it and CEM alone
     updates = (root / "reports" / "online_updates.md").read_text()
     assert "| best prior skill in hindsight | duck_in_box | 1/1 |" in updates, updates
-    assert "| ARIEL, --policy.advantage=td | " in updates.split("paired by seed")[1]
+    assert "| ARIEL: TD advantage, sampled actions | " in updates.split("paired by seed")[1]
     gen = (root / "reports" / "generalization.md").read_text()
     assert "| ARIEL | " in gen and "| Target data only (512 trajectories per task) | " in gen
     assert "after 2 trials | after 4 trials" in gen
@@ -92,14 +95,19 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert configs["rlpd_duck_in_box_seed0"]["updates_per_trajectory"] == 160
     assert configs["cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0
     assert configs["paper_duck_in_box_seed0"]["preset"] == "paper"
-    assert configs["td_advantage_duck_in_box_seed0"]["policy"]["advantage"] == "td"  # an online flag, the shared policy
-    assert configs["td_mean_duck_in_box_seed0"]["explore"] is False
+    # online flags over the shared policy; each method names its advantage and actions, whatever the default
+    for method, advantage, explore in (("td_sampled", "td", True), ("td_mean", "td", False), ("q_mean", "q", False),
+                                       ("q_sampled", "q", True), ("paper", "q", True), ("cem_alone", "td", True)):
+        config = configs[f"{method}_duck_in_box_seed0"]
+        assert (config["policy"]["advantage"], config["explore"]) == (advantage, explore), method
+    assert (configs["rlpd_duck_in_box_seed0"]["policy"]["advantage"], configs["rlpd_duck_in_box_seed0"]["explore"]) \
+        == ("td", False)  # the default's, under the RLPD critics
     for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
         policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
         assert f"offline/prior_{name}-" in str(policy)
         assert json.loads((policy / "config.json").read_text())[field] == value
     shared = {Path(configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"])
-              for m in ("cem_alone", "default", "td_advantage")}
+              for m in ("cem_alone", "q_sampled", "td_sampled")}
     assert len(shared) == 1
     # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
     assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1
@@ -275,10 +283,10 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
 
     exp = load_experiment("online_updates")
     exp.targets, exp.seeds = ["cube_on_plate"], [0, 1]
-    exp.methods = {k: exp.methods[k] for k in ("cem_alone", "td_advantage")}
+    exp.methods = {k: exp.methods[k] for k in ("cem_alone", "td_sampled")}
     planner = Planner(tmp_path, load_scale("cpu"), "cpu")
     jobs = planner.plan(exp)
-    final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_advantage", 0): 0.7, ("td_advantage", 1): 0.9}
+    final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_sampled", 0): 0.7, ("td_sampled", 1): 0.9}
     for job in jobs:
         if job.stage == "finetune":
             run = Path(job.info["run"])
@@ -300,13 +308,14 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     text = write_report(exp, jobs, tmp_path, "cpu").read_text()
     # CEM alone's end: 0.55 ± 0.05 over seeds, binomial sqrt(0.5*0.5/50 + 0.6*0.4/50) / 2 = 0.0495
     # the warm-up's end is trial 50 (0.4, 0.5); the max over evaluations is trial 100's 0.95; 1.5 unscheduled per 100
-    assert ("| CEM alone | cube_on_plate | 2/2 | 0.30 ± 0.00 (± 0.05) | 0.45 ± 0.05 (± 0.05) (trial 50) | "
-            "**0.55 ± 0.05 (± 0.05)** (trial 600) | 0.95 ± 0.00 | 0.50 ± 0.00 (± 0.05) | 7.0 ± 0.0 + 1.5 ± 1.5 | "
-            "0.2 ± 0.2 |") in text, text
+    assert ("| CEM alone, sampled actions | cube_on_plate | 2/2 | 0.30 ± 0.00 (± 0.05) | "
+            "0.45 ± 0.05 (± 0.05) (trial 50) | **0.55 ± 0.05 (± 0.05)** (trial 600) | 0.95 ± 0.00 | "
+            "0.50 ± 0.00 (± 0.05) | 7.0 ± 0.0 + 1.5 ± 1.5 | 0.2 ± 0.2 |") in text, text
     # the best vector per seed, 0.55 and 0.65: binomial sqrt(.2475/50 + .2275/50) / 2 = 0.0487
     assert "| best prior skill in hindsight | cube_on_plate | 2/2 | | | **0.60 ± 0.05 (± 0.05)** |" in text
     # TD minus CEM alone: 0.2 and 0.3 -> 0.25 ± 0.05; binomial sqrt(.21/50 + .25/50 + .09/50 + .24/50) / 2 = 0.0628
     # TD minus the best prior skill: 0.15 and 0.25 -> 0.20 ± 0.05; sqrt(.21+.2475+.09+.2275)/50 / 2 = 0.0626
-    row = next(line for line in text.splitlines() if line.startswith("| ARIEL, --policy.advantage=td | CEM alone |"))
-    assert row == ("| ARIEL, --policy.advantage=td | CEM alone | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
+    td, cem = "ARIEL: TD advantage, sampled actions", "CEM alone, sampled actions"
+    row = next(line for line in text.splitlines() if line.startswith(f"| {td} | {cem} |"))
+    assert row == (f"| {td} | {cem} | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
                    "n=2 | 0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row

@@ -115,6 +115,7 @@ def test_from_scratch_starts_from_fresh_weights_without_prior_data(offline_reser
     cfg = finetune_config(policy_dir, tmp_path / "run", method="fixed_task", from_scratch=True, total_trials=2,
                           **_small())  # fmt: skip
     assert cfg.actor_anchor == 0.0  # nothing offline to anchor to
+    assert cfg.explore is True  # a random actor's mean explores nothing
     ft = Finetuner(cfg, env=ScheduledEnv(lambda trial, d: False))
     offline_policy = ARIELPolicy.from_pretrained(policy_dir)
     assert ft.prior is None and ft.prior_batch == 0
@@ -126,11 +127,18 @@ def test_from_scratch_starts_from_fresh_weights_without_prior_data(offline_reser
 def test_presets_fill_the_stabilisers_and_explicit_flags_win(offline, tmp_path):
     _, policy_dir = offline
     default = finetune_config(policy_dir, tmp_path / "a")
-    assert (default.actor_anchor, default.actor_ema) == (1.0, 0.005)
+    # the default: the stabilisers, mean actions in the training trials, the TD advantage (README "What the
+    # updates add"), over a checkpoint trained with the paper's Q advantage
+    assert json.loads((policy_dir / "config.json").read_text())["advantage"] == "q"
+    got = (default.actor_anchor, default.actor_ema, default.explore, default.policy.advantage)
+    assert got == (1.0, 0.005, False, "td")
     paper = finetune_config(policy_dir, tmp_path / "b", preset="paper")
-    assert (paper.actor_anchor, paper.actor_ema) == (0.0, 0.0)
-    mixed = finetune_config(policy_dir, tmp_path / "c", preset="paper", actor_ema=0.01)
-    assert (mixed.actor_anchor, mixed.actor_ema) == (0.0, 0.01)
+    assert (paper.actor_anchor, paper.actor_ema, paper.explore, paper.policy.advantage) == (0.0, 0.0, True, "q")
+    mixed = finetune_config(policy_dir, tmp_path / "c", preset="paper", actor_ema=0.01, explore=False,
+                            policy={"advantage": "td"})  # fmt: skip
+    assert (mixed.actor_anchor, mixed.actor_ema, mixed.explore, mixed.policy.advantage) == (0.0, 0.01, False, "td")
+    explicit = finetune_config(policy_dir, tmp_path / "f", explore=True, policy={"advantage": "q"})
+    assert (explicit.explore, explicit.policy.advantage) == (True, "q")
     with pytest.raises(FinetuneError, match="--preset must be one of"):
         finetune_config(policy_dir, tmp_path / "d", preset="fast")
     res = run_cli("ariel-finetune", *ft_args(policy_dir, offline[0], tmp_path / "e"), "--method=sac")

@@ -19,24 +19,30 @@ protocol: long_online
 # on the same evaluation layouts (lerobot_ariel/experiments/prior_skills.py)
 best_prior_skill: true
 methods:
-  cem_alone: {label: CEM alone, policy: prior, finetune: {updates_per_trajectory: 0}}
+  # Every method names the settings it compares (an unset one is the preset's, and the default preset changed on
+  # 2026-12-20 to the TD advantage with mean actions, td_mean below): a run's folder hash holds what the preset
+  # sets, so a run made under other defaults is never reused for these.
+  cem_alone: {label: "CEM alone, sampled actions", policy: prior,
+              finetune: {updates_per_trajectory: 0, explore: true}}
   # Added 2026-12-20, after the first CEM-alone runs on these targets: with sampled actions in the training trials
-  # (--explore=true, the default) they needed 12-15 unscheduled resets per 100 trials. The same methods with the
-  # mean action, as the quickstart runs them: its settings, tuned on lego_in_pot and duck_in_box on 2026-12-19;
-  # nothing here is chosen on these targets. Each is compared with the CEM alone that acts as it does (baseline).
+  # they needed 8-13 unscheduled resets per 100 trials. The same methods with the mean action, as the quickstart
+  # ran them: its settings, tuned on lego_in_pot and duck_in_box on 2026-12-19; nothing here is chosen on these
+  # targets. Each is compared with the CEM alone that acts as it does (baseline).
   cem_alone_mean: {label: "CEM alone, mean actions", policy: prior,
                    finetune: {updates_per_trajectory: 0, explore: false}}
-  td_mean: {label: "ARIEL, --policy.advantage=td, mean actions", policy: prior, baseline: cem_alone_mean,
-            finetune: {policy.advantage: td, explore: false}}
-  default_mean: {label: "ARIEL, today's default, mean actions", policy: prior, baseline: cem_alone_mean,
-                 finetune: {explore: false}}
+  td_mean: {label: "ARIEL: TD advantage, mean actions (the default since 2026-12-20)", policy: prior,
+            baseline: cem_alone_mean, finetune: {policy.advantage: td, explore: false}}
+  q_mean: {label: "ARIEL: Q advantage, mean actions (the quickstart until 2026-12-20)", policy: prior,
+           baseline: cem_alone_mean, finetune: {policy.advantage: q, explore: false}}
   paper: {label: "ARIEL, --preset=paper", policy: prior, finetune: {preset: paper}}
-  default: {label: "ARIEL, today's default", policy: prior}
+  q_sampled: {label: "ARIEL: Q advantage, sampled actions (the default until 2026-12-20)", policy: prior,
+              finetune: {policy.advantage: q, explore: true}}
   # RLPD's critics (LayerNorm, 10 critics, the target from 2 drawn per update, the actor on their mean),
-  # symmetric batches and an update-to-data ratio of 4 (160 updates per 40-step trial)
+  # symmetric batches and an update-to-data ratio of 4 (160 updates per 40-step trial), over the default
   rlpd:
     label: RLPD critics, UTD 4
     policy: prior
+    baseline: cem_alone_mean
     train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
             policy.advantage_reduce: mean}
     finetune: {prior_fraction: 0.5, updates_per_trajectory: 160}
@@ -44,17 +50,19 @@ methods:
   rlpd_cpu:
     label: RLPD critics, 10 updates per trial
     policy: prior
+    baseline: cem_alone_mean
     train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
             policy.advantage_reduce: mean}
     finetune: {prior_fraction: 0.5, updates_per_trajectory: 10}
-  # the offline critic calibrated by Cal-QL, kept calibrated online
+  # the offline critic calibrated by Cal-QL, kept calibrated online, over the default
   calql:
     label: Cal-QL critics
     policy: prior
+    baseline: cem_alone_mean
     train: {policy.calql_alpha: 1.0}
   # what the diagnosis pointed to (added 2026-12-19 after the tuning pilots on lego_in_pot and duck_in_box,
-  # before any run on the targets above): the actor's advantage r + gamma V(s') - V(s)
-  td_advantage:
-    label: "ARIEL, --policy.advantage=td"
+  # before any run on the targets above): the actor's advantage r + gamma V(s') - V(s), here with sampled actions
+  td_sampled:
+    label: "ARIEL: TD advantage, sampled actions"
     policy: prior
-    finetune: {policy.advantage: td}
+    finetune: {policy.advantage: td, explore: true}

@@ -353,6 +353,8 @@ class Planner:
             settings["env.registry"] = self.registry_file
             settings["registry_digest"] = self.registry_digest  # popped below: part of the key, not a flag
         digest = settings.pop("registry_digest", None)
+        from ..online.config import PRESETS  # lerobot's configs: loaded only when a run is planned
+
         key = _key(
             "runs",
             f"{method.name}_{target}_seed{seed}",
@@ -360,6 +362,8 @@ class Planner:
                 "policy": policy.key,
                 "data": data.key if data else None,
                 "settings": settings,
+                # what the preset sets where a flag does not: a run made before a default changed is not reused
+                "preset": PRESETS.get(str(settings.get("preset", "default"))),
                 "demos": demos.key if (use_demos and demos) else None,
                 **({"registry": digest} if digest else {}),
             },

@@ -36,9 +36,18 @@ REWARD_SOURCES = ("auto", "label", "classifier", "sim", "person_in_sim")
 # and target-data-only on the target's own data, AWAC from scratch); "r3l" a fixed forward task vector
 # and, every other trial, a perturbation controller rewarded by RND novelty (online/r3l.py).
 METHODS = ("ariel", "fixed_task", "r3l")
-# The online updates' stabilisers (neither is in the paper; RESULTS.md "update stability", "actor anchor"):
-# on by default, off with --preset=paper (the paper's algorithm as written). An explicit flag wins.
-PRESETS = {"default": {"actor_anchor": 1.0, "actor_ema": 0.005}, "paper": {"actor_anchor": 0.0, "actor_ema": 0.0}}
+# The online phase's settings that are not the paper's, each measured (README "What the updates add"): the
+# stabilisers (RESULTS.md "update stability", "actor anchor"), training trials with the actor's mean action
+# (sampled actions fling objects out of reach: 8-13 unscheduled resets per 100 trials) and the actor's one-step
+# TD advantage (policy.advantage, "td"). --preset=paper is the paper's algorithm as written. An explicit flag
+# (--actor_anchor, --explore, --policy.advantage) wins over the preset.
+PRESETS = {
+    "default": {"actor_anchor": 1.0, "actor_ema": 0.005, "explore": False, "policy.advantage": "td"},
+    "paper": {"actor_anchor": 0.0, "actor_ema": 0.0, "explore": True, "policy.advantage": "q"},
+}
+# with --from_scratch=true, where the preset's value would mean nothing: an anchor toward random initial weights
+# holds nothing, and a random actor's mean action explores nothing
+FROM_SCRATCH = {"actor_anchor": 0.0, "explore": True}
 ROBOT_TYPES = ("widowx", "widowx_sim")
 # ariel policy fields that shape the networks: fixed by the offline checkpoint's weights
 ARCHITECTURE = ("encoder", "num_critics", "critic_layer_norm", "mlp_hidden_dims", "hidden_dims", "conv_channels",
@@ -92,7 +101,9 @@ class FinetuneConfig:
     batch_size: int = 256
     updates_per_trajectory: int = 25  # the original: 1000 gradient steps per 40 trajectories
     warmup_trajectories: int = 100  # trials before the first gradient step
-    explore: bool = True  # training trials sample from the Gaussian actor (False: its mean)
+    # training trials sample from the Gaussian actor (True) or act with its mean (False); unset: the preset's
+    # (from scratch: sampled, a random actor's mean explores nothing)
+    explore: bool | None = None
     # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor"); unset: the preset's
     actor_anchor: float | None = None
     # act and deploy the Polyak-averaged actor, 0 off (RESULTS.md: "update stability"); unset: the preset's
@@ -112,8 +123,11 @@ class FinetuneConfig:
         if self.preset not in PRESETS:
             raise FinetuneError(f"--preset must be one of {tuple(PRESETS)}, got {self.preset!r}")
         for key, value in PRESETS[self.preset].items():
-            if getattr(self, key) is None:  # an anchor toward random initial weights holds nothing
-                setattr(self, key, 0.0 if (self.from_scratch and key == "actor_anchor") else value)
+            if key.startswith("policy.") or getattr(self, key) is not None:
+                continue  # the policy's keys join it in load_policy
+            if self.from_scratch and key in FROM_SCRATCH:
+                value = FROM_SCRATCH[key]
+            setattr(self, key, value)
         self.validate()
 
     def validate(self) -> None:
@@ -159,6 +173,11 @@ class FinetuneConfig:
         the networks' shape (which the checkpoint's weights fix) is refused in one line."""
         self.policy = PreTrainedConfig.from_pretrained(path, cli_overrides=overrides or [])
         self.policy.pretrained_path = Path(path)
+        for key, value in PRESETS[self.preset].items():
+            field_name = key.removeprefix("policy.")
+            given = any(o.split("=", 1)[0].lstrip("-") == field_name for o in overrides or [])
+            if key.startswith("policy.") and not given and hasattr(self.policy, field_name):
+                setattr(self.policy, field_name, value)
         if overrides:
             trained = PreTrainedConfig.from_pretrained(path)
             for key in ARCHITECTURE:
