@@ -78,7 +78,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--trials", type=int, default=200)
     ap.add_argument("--external_reset_every", type=int, default=40)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--explore", type=int, default=1, help="1: sample actions (ariel-finetune's default), 0: the mean")
+    ap.add_argument("--explore", type=int, default=1,
+                    help="1: sample actions (--preset=paper), 0: the mean (ariel-finetune's default)")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma list of {', '.join(VARIANTS)}")
     args = ap.parse_args(argv)
     names = args.variants.split(",")
