@@ -2,6 +2,11 @@
 
     python benchmarks/kill_harness.py finetune --policy PATH --prior ROOT [--kills 20 --trials 60]
     python benchmarks/kill_harness.py collect [--kills 20 --tasks cube_in_box,duck_in_bowl --trajectories 40]
+    python benchmarks/kill_harness.py finetune --robot widowx_sim --signal SIGINT --policy IMAGE_POLICY ...
+
+``--signal SIGINT`` or ``SIGTERM`` stops each attempt as a person or a supervisor would instead (the run
+then parks a robot and exits on its own, within a minute, else it is killed); ``--robot widowx_sim`` runs
+the fine-tuning through the robot interface (an image policy and image prior data).
 
 First one uninterrupted reference run measures the run's length. Then the same command is started again and
 again (the very command a supervisor would rerun: ``--resume=true`` for fine-tuning, the unchanged command
@@ -41,7 +46,8 @@ STATE_KEYS = ["observation.state", "observation.environment_state"]
 class Attempt:
     """One start of the command, its stdout lines time-stamped from the start."""
 
-    def __init__(self, cmd: list[str], log: Path):
+    def __init__(self, cmd: list[str], log: Path, stop_signal: int = signal.SIGKILL):
+        self.stop_signal = stop_signal
         self.start = time.monotonic()
         self.lines: list[tuple[float, str]] = []
         self.log = open(log, "a")  # noqa: SIM115 - closed in wait()
@@ -63,8 +69,13 @@ class Attempt:
             self.proc.wait(timeout=timeout)
             ended = True
         except subprocess.TimeoutExpired:
-            self.proc.kill()  # the main process only, as the OOM killer or a crash would
-            self.proc.wait()
+            # the main process only, as the OOM killer, a crash, a person's Ctrl-C or a supervisor would
+            self.proc.send_signal(self.stop_signal)
+            try:
+                self.proc.wait(timeout=None if self.stop_signal == signal.SIGKILL else 60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
             ended = False
         self.reader.join(5)
         self.log.close()
@@ -96,7 +107,7 @@ def _wait_for(path: Path, proc: subprocess.Popen, start: float, timeout: float =
 
 
 # ---- fine-tuning ---------------------------------------------------------------------------------
-def finetune_snapshot(out: Path) -> list[tuple]:
+def finetune_snapshot(out: Path, keys: list[str] = STATE_KEYS) -> list[tuple]:
     """What a resumed run will find: (direction, task-vector argmax, external, first action) per trajectory.
 
     Read from a copy, recovered as a resume would: the run itself must find what the kill left."""
@@ -109,11 +120,11 @@ def finetune_snapshot(out: Path) -> list[tuple]:
         rec = TrajectoryRecorder(Path(tmp) / "online_data", "local/x", {}, {}, flush_every=10**9)
         return [
             (bool(backward), int(np.argmax(z)), bool(external), tuple(np.round(frames["action"][0], 5)))
-            for frames, z, backward, external, _ in rec.trajectories(STATE_KEYS)
+            for frames, z, backward, external, _ in rec.trajectories(keys)
         ]
 
 
-def check_finetune(out: Path, trials: int, snapshot: list[tuple]) -> list[str]:
+def check_finetune(out: Path, trials: int, snapshot: list[tuple], keys: list[str] = STATE_KEYS) -> list[str]:
     from lerobot_ariel.online.recorder import TrajectoryRecorder
 
     problems = []
@@ -125,7 +136,7 @@ def check_finetune(out: Path, trials: int, snapshot: list[tuple]) -> list[str]:
         problems.append(f"{len(rec.pending())} trajectories still pending")
     if rec.num_episodes != trials:
         problems.append(f"the online dataset has {rec.num_episodes} episodes for {trials} trials")
-    final = finetune_snapshot(out)
+    final = finetune_snapshot(out, keys)
     if final[: len(snapshot)] != snapshot:
         problems.append("a trajectory finished before a kill is missing or changed")
     tasks = json.loads((out / "final" / "pretrained_model" / "config.json").read_text())["tasks"]
@@ -140,10 +151,15 @@ def check_finetune(out: Path, trials: int, snapshot: list[tuple]) -> list[str]:
 
 
 def run_finetune(args, work: Path, rng: random.Random) -> dict:
+    world = [f"--robot.type={args.robot}", f"--task={args.task}"] if args.robot else \
+        ["--env.type=ariel_widowx", f"--env.task={args.task}"]  # fmt: skip
+    keys = ["observation.state"] if args.robot else STATE_KEYS
+    sig = getattr(signal, args.signal)
+
     def cmd(out: Path) -> list[str]:
         return [
-            str(BIN / "ariel-finetune"), f"--policy.path={args.policy}", "--env.type=ariel_widowx",
-            f"--env.task={args.task}", f"--prior.root={args.prior}", f"--output_dir={out}", f"--total_trials={args.trials}",
+            str(BIN / "ariel-finetune"), f"--policy.path={args.policy}", *world,
+            f"--prior.root={args.prior}", f"--output_dir={out}", f"--total_trials={args.trials}",
             f"--external_reset_every={args.external_reset_every}", f"--warmup_trajectories={args.warmup}",
             f"--eval_every={args.eval_every}", f"--eval_episodes={args.eval_episodes}",
             f"--dataset_flush_every={args.flush_every}", "--updates_per_trajectory=5", "--resume=true",
@@ -158,11 +174,11 @@ def run_finetune(args, work: Path, rng: random.Random) -> dict:
     def one_run(i: int, kills_left: int, total: float) -> dict:
         out = work / f"killed{i}"
         return _kill_loop(
-            kills_left, rng, lambda: Attempt(cmd(out), work / f"killed{i}.log"), total, startup,
+            kills_left, rng, lambda: Attempt(cmd(out), work / f"killed{i}.log", sig), total, startup,
             done_fraction=lambda: _loop_trial(out) / args.trials,
-            snapshot=lambda: finetune_snapshot(out) if (out / "online_data_pending").exists() else [],
+            snapshot=lambda: finetune_snapshot(out, keys) if (out / "online_data_pending").exists() else [],
             extends=lambda old, new: new[: len(old)] == old,
-            check=lambda snap: check_finetune(out, args.trials, snap),
+            check=lambda snap: check_finetune(out, args.trials, snap, keys),
             resume_marker="resumed at trial",
         )  # fmt: skip
 
@@ -327,6 +343,9 @@ def main(argv=None) -> int:
     ap.add_argument("--policy", type=Path, help="finetune: an offline ariel pretrained_model")
     ap.add_argument("--prior", type=Path, help="finetune: the prior dataset")
     ap.add_argument("--task", default="duck_in_box")
+    ap.add_argument("--signal", default="SIGKILL", choices=("SIGKILL", "SIGINT", "SIGTERM"),
+                    help="what stops each attempt (SIGINT: a person's Ctrl-C; SIGTERM: a supervisor)")
+    ap.add_argument("--robot", default=None, choices=("widowx_sim",), help="finetune through the robot interface")
     ap.add_argument("--trials", type=int, default=60)
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--eval_every", type=int, default=20)

@@ -79,8 +79,10 @@ def ft_args(policy_dir, prior, out, *extra):
     ]  # fmt: skip
 
 
-def sigkill_at_trial(args: list[str], out: Path, trial: int, timeout_s: float = 300) -> None:
-    """Run ``ariel-finetune *args`` and SIGKILL it once its loop state (in ``out``) reaches ``trial``."""
+def sigkill_at_trial(args: list[str], out: Path, trial: int, timeout_s: float = 300,
+                     signals: tuple[int, ...] = (signal.SIGKILL,)) -> tuple[int, str]:  # fmt: skip
+    """Run ``ariel-finetune *args`` and send it ``signals`` (SIGKILL) once its loop state (in ``out``) reaches
+    ``trial``; (its exit status, its stderr)."""
     exe = str(Path(sys.executable).with_name("ariel-finetune"))
     proc = subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     state_file, deadline = out / "loop_state.json", time.time() + timeout_s
@@ -92,6 +94,8 @@ def sigkill_at_trial(args: list[str], out: Path, trial: int, timeout_s: float = 
             pass  # not written yet, or caught mid-replace
         time.sleep(0.05)
     assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()[-3000:]
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    proc.stderr.close()
+    for sig in signals:
+        os.kill(proc.pid, sig)
+        time.sleep(0.02)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err.decode()

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 HARNESS = Path(__file__).resolve().parents[1] / "benchmarks" / "kill_harness.py"
 
 
@@ -29,3 +31,17 @@ def test_random_sigkills_of_ariel_collect_give_the_uninterrupted_dataset(tmp_pat
     result = _harness("collect", "--tasks", "cube_in_box,duck_in_bowl", "--trajectories", 3, "--steps", 6,
                       "--external_reset_every", 2, "--workers", 2, "--kills", 3, "--seed", 2, "--work", tmp_path)  # fmt: skip
     assert result["kills"] == 3 and result["lost_events"] == 0 and result["problems"] == []
+
+
+@pytest.mark.slow  # 6 min on 2 cores; the default run has one Ctrl-C and one SIGTERM each (test_robot_finetune.py)
+def test_random_ctrl_c_and_sigterm_of_ariel_finetune_on_widowx_sim_lose_nothing(offline_images, tmp_path):
+    """A person's Ctrl-C and a supervisor's SIGTERM at random instants (start-up included) on the robot path: each
+    attempt stops on its own (the arm parks), the same command resumes it, and nothing finished is lost."""
+    prior, policy_dir = offline_images
+    for sig, seed in (("SIGINT", 3), ("SIGTERM", 4)):
+        result = _harness("finetune", "--robot", "widowx_sim", "--signal", sig, "--policy", policy_dir, "--prior",
+                          prior, "--task", "duck_in_box", "--kills", 2, "--trials", 8, "--eval_every", 4,
+                          "--eval_episodes", 1, "--flush_every", 2, "--external_reset_every", 3, "--warmup", 2,
+                          "--seed", seed, "--work", tmp_path / sig)  # fmt: skip
+        assert result["kills"] == 2 and result["resumes_ok"] == 2 and result["lost_events"] == 0, result
+        assert result["problems"] == []

@@ -6,7 +6,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = [
-    {"dataset_schema", "errors", "cli_common"},
+    {"dataset_schema", "errors", "cli_common", "ownership"},
     {"tasks", "task_table", "quiet"},
     {"sim"},
     {"envs"},

@@ -2,6 +2,7 @@
 Robot interface), and on widowx_sim through the command line, killed with SIGKILL and resumed."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -151,6 +152,57 @@ def test_ariel_finetune_on_widowx_sim_is_killed_and_resumes_with_nothing_lost(of
     assert np.allclose(z[: len(before)], np.stack(before))  # nothing completed before the kill was lost
     metrics = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     assert any(m.get("kind") == "eval" or "forward_success" in m for m in metrics)
+
+
+@pytest.mark.parametrize("signals", [("SIGINT",), ("SIGTERM",)])
+def test_ctrl_c_or_sigterm_on_widowx_sim_parks_and_the_run_resumes(offline_images, tmp_path, signals):
+    """The signal waits for the step's end, the arm parks, the run says so in one line (exit 130) and goes on
+    with --resume=true, nothing finished lost (a second Ctrl-C, the emergency stop, is test_widowx_robot's;
+    random instants are kill_harness.py --signal's)."""
+    import signal
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_ariel.online.recorder import TrajectoryRecorder
+
+    prior, policy_dir = offline_images
+    out = tmp_path / "ft"
+    args = _robot_args(policy_dir, prior, out, "--total_trials=8", "--eval_every=4", "--eval_episodes=1",
+                       "--dataset_flush_every=2")  # fmt: skip
+    rc, err = sigkill_at_trial(args, out, 3, signals=tuple(getattr(signal, s) for s in signals))
+    assert rc == 130 and "Traceback" not in err, err[-3000:]
+    assert err.strip().splitlines()[-1] == (
+        "ariel-finetune: stopped (the arm is parked, torque off; go on with --resume=true)"
+    )
+    rec = TrajectoryRecorder(out / "online_data", "local/x", {}, {})
+    before = [z for _, z, *_ in rec.trajectories(["observation.state"])]
+    assert len(before) >= 3
+    res = run_cli("ariel-finetune", *args, "--resume=true")
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert json.loads((out / "loop_state.json").read_text())["trial"] == 8
+    ds = LeRobotDataset("local/x", root=out / "online_data")
+    z = np.asarray(ds.hf_dataset.data.column("observation.task_embedding").combine_chunks().flatten())
+    assert ds.meta.total_episodes == 8 and np.allclose(z.reshape(8, 6, -1)[: len(before), 0], np.stack(before))
+
+
+def test_a_second_ariel_finetune_on_one_run_folder_is_refused(offline_images, tmp_path):
+    from lerobot_ariel.online.config import FinetuneConfig
+    from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.ownership import OwnedElsewhereError, port_lock
+
+    prior, policy_dir = offline_images
+    first = Finetuner(FinetuneConfig.build(policy_dir, "duck_in_box", tmp_path / "ft", prior_root=prior,
+                                           eval_episodes=0, total_trials=2))  # fmt: skip
+    try:  # another process is refused (code in this one may open the folder again, e.g. to read it back)
+        res = run_cli_warm("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft", "--resume=true"))
+        assert_one_line_error(res, "ariel-finetune", f"another process (pid {os.getpid()}) owns the run folder")
+    finally:
+        first.close()
+    with pytest.raises(OwnedElsewhereError, match="owns the arm"), port_lock("/dev/null-owned"):
+        port_lock("/dev/null-owned").acquire()  # a serial port: not even shared within one process
+    res = run_cli_warm("ariel-finetune", *_robot_args(policy_dir, prior, tmp_path / "ft", "--resume=true",
+                                                      "--total_trials=1", "--eval_episodes=0"))  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]  # once closed, the folder is free
 
 
 @pytest.mark.parametrize(

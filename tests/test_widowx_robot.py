@@ -1,12 +1,5 @@
-"""The real ``widowx`` robot without hardware: LeRobot's own Dynamixel bus code over a simulated servo chain.
-
-``FakeServos`` stands in for the DYNAMIXEL SDK objects the bus talks through (port handler, packet
-handler, group sync read/write), the lowest I/O layer: LeRobot's ``DynamixelMotorsBus`` still encodes,
-normalises, calibrates and checks everything as with real servos. The fake keeps a control table per id
-(EEPROM writes refused while the torque is on, Present_Position = physical position + Homing_Offset,
-RAM writes also executed by motors whose Secondary_ID matches, as the ROBOTIS e-manual describes) and
-records every instruction with the positions the motors had when it arrived.
-"""
+"""The real ``widowx`` robot without hardware: LeRobot's own Dynamixel bus code over a simulated servo chain
+(``_fake_dynamixel.FakeServos``, the lowest I/O layer: the SDK's port and packet handlers)."""
 
 from __future__ import annotations
 
@@ -20,10 +13,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, COMM_TX_FAIL
-from lerobot.motors import MotorCalibration
-from lerobot.motors.dynamixel import DynamixelMotorsBus, OperatingMode
-from lerobot.motors.dynamixel.tables import MODEL_NUMBER_TABLE, X_SERIES_CONTROL_TABLE, X_SERIES_ENCODINGS_TABLE
+from _fake_dynamixel import (
+    DEG_PER_TICK,
+    IDS,
+    MASTER_IDS,
+    REVERSED,
+    SHADOW_OF,
+    SLEEP_POSE_RAD,
+    TICK_LIMITS,
+    ZERO_TICK,
+    FakeBus,
+    FakeCamera,
+    FakeClock,
+    FakeServos,
+    Instruction,
+    deg_to_tick,
+    interbotix_calibration,
+    tick_to_deg,
+)  # fmt: skip
+from lerobot.motors.dynamixel import OperatingMode
 
 import lerobot_ariel  # noqa: F401 - registers --robot.type=widowx
 from lerobot_ariel.dataset_schema import ARM_JOINTS, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
@@ -33,279 +41,14 @@ from lerobot_ariel.robots.control.kinematics import rotation_error_deg
 from lerobot_ariel.robots.widowx import WidowX, WidowXBusError, WidowXConfig
 from lerobot_ariel.robots.widowx import widowx as widowx_module
 
-# ---- the arm as wx250s.yaml (Interbotix) describes it, written out independently of the robot's code
-IDS = {"waist": 1, "shoulder": 2, "shoulder_shadow": 3, "elbow": 4, "elbow_shadow": 5, "forearm_roll": 6,
-       "wrist_angle": 7, "wrist_rotate": 8, "gripper": 9}  # fmt: skip
-MODELS = {i: ("xl430-w250" if i in (8, 9) else "xm430-w350") for i in IDS.values()}
-REVERSED = {3, 5, 7}  # Drive_Mode 1
-SHADOW_OF = {3: 2, 5: 4}  # shadow id -> master id (Secondary_ID)
-MASTER_IDS = [IDS[j] for j in ARM_JOINTS] + [IDS["gripper"]]
-# Position limits in ticks (wx250s.yaml); the gripper's is a recorded closed..open range (the yaml has 0-4095)
-TICK_LIMITS = {1: (0, 4095), 2: (819, 3345), 3: (819, 3345), 4: (648, 3094), 5: (648, 3094), 6: (0, 4095),
-               7: (910, 3447), 8: (0, 4095), 9: (1500, 2600)}  # fmt: skip
-ZERO_TICK = 2047  # what the zero pose reads after LeRobot's half-turn homing
-DEG_PER_TICK = 360 / 4095  # LeRobot's DEGREES scale
-SLEEP_POSE_RAD = [0.0, -1.80, 1.55, 0.0, 0.8, 0.0]  # wx250s.yaml's sleep pose (arm joints)
-
-REG = {name: addr for name, (addr, _) in X_SERIES_CONTROL_TABLE.items()}
-REG_NAME = {addr: name for name, addr in REG.items()}
-REG_SIZE = {addr: size for addr, size in X_SERIES_CONTROL_TABLE.values()}
-FIRST_RAM_ADDRESS = REG["Torque_Enable"]  # 64: below it the EEPROM area
-ACCESS_ERROR = 7  # protocol 2.0 status error: writing EEPROM with the torque on
-
-
-def to_signed(value: int, size: int, name: str = "Goal_Position") -> int:
-    """A register's value as a number: two's complement for the registers that have a sign."""
-    if name not in X_SERIES_ENCODINGS_TABLE:
-        return value
-    bits = 8 * size
-    return value - (1 << bits) if value >= 1 << (bits - 1) else value
-
-
-def to_unsigned(value: int, size: int) -> int:
-    return value & ((1 << (8 * size)) - 1)
-
-
-def deg_to_tick(deg):
-    return np.round(ZERO_TICK + np.asarray(deg) / DEG_PER_TICK).astype(int)
-
-
-def tick_to_deg(tick):
-    return (np.asarray(tick, dtype=float) - ZERO_TICK) * DEG_PER_TICK
-
-
-@dataclass
-class Instruction:
-    """One instruction as the motors received it: register, ids, values, and positions when it arrived."""
-
-    name: str
-    ids: tuple[int, ...]
-    values: tuple[int, ...]  # signed
-    present_before: tuple[int, ...]
-
-
-class FakeServos:
-    """The servo chain: a control table per id and the shaft positions (ticks, before Homing_Offset)."""
-
-    def __init__(self):
-        self.table = {i: {REG["Model_Number"]: MODEL_NUMBER_TABLE[MODELS[i]], REG["Max_Position_Limit"]: 4095,
-                          REG["Secondary_ID"]: 255, REG["Operating_Mode"]: 3} for i in IDS.values()}  # fmt: skip
-        self.physical = dict.fromkeys(IDS.values(), ZERO_TICK)
-        self.log: list[Instruction] = []
-        self.followers: dict[int, list[int]] = {}  # id -> ids whose Secondary_ID it is
-        self.stuck: set[int] = set()  # ids whose shaft does not move
-        self.fail_writes_of: str | None = None  # a register whose writes fail on the wire
-        self.fail_reads = False
-
-    # -- the control table
-    def get(self, id_: int, name: str) -> int:
-        addr = REG[name]
-        return to_signed(self.table[id_].get(addr, 0), REG_SIZE[addr], name)
-
-    def present(self, id_: int) -> int:
-        return self.physical[id_] + self.get(id_, "Homing_Offset")
-
-    def read(self, id_: int, addr: int) -> int:
-        if addr == REG["Present_Position"]:
-            return to_unsigned(self.present(id_), 4)
-        return self.table[id_].get(addr, 0)
-
-    def write(self, ids: list[int], addr: int, raw: list[int]) -> int:
-        """Execute one instruction; the protocol error (0 = none)."""
-        name = REG_NAME[addr]
-        self.log.append(Instruction(name, tuple(ids), tuple(to_signed(v, REG_SIZE[addr], name) for v in raw),
-                                    tuple(self.present(i) for i in ids)))  # fmt: skip
-        eeprom = addr < FIRST_RAM_ADDRESS
-        for id_, value in zip(ids, raw, strict=True):
-            if eeprom and self.get(id_, "Torque_Enable"):
-                return ACCESS_ERROR
-            self._apply(id_, addr, value)
-            if not eeprom:  # the RAM area: motors whose Secondary_ID is this id execute it too
-                for follower in self.followers.get(id_, ()):
-                    self._apply(follower, addr, value)
-        return 0
-
-    def _apply(self, id_: int, addr: int, value: int) -> None:
-        self.table[id_][addr] = value
-        if addr == REG["Secondary_ID"]:
-            self.followers = {}
-            for i in IDS.values():
-                self.followers.setdefault(self.get(i, "Secondary_ID"), []).append(i)
-        if addr == REG["Goal_Position"] and self.get(id_, "Torque_Enable") and id_ not in self.stuck:
-            self.physical[id_] = to_signed(value, 4) - self.get(id_, "Homing_Offset")  # the servo arrives
-
-    # -- what the tests read back
-    def of(self, name: str) -> list[Instruction]:
-        return [ins for ins in self.log if ins.name == name]
-
-    def last_value(self, name: str, id_: int) -> int | None:
-        for ins in reversed(self.log):
-            if ins.name == name and id_ in ins.ids:
-                return ins.values[ins.ids.index(id_)]
-        return None
-
-    def set_pose(self, joints_deg, gripper_deg: float = 0.0) -> None:
-        """Put the arm there by hand (ticks as read after homing; shadows with their masters)."""
-        for joint, deg in zip([*ARM_JOINTS, "gripper"], [*joints_deg, gripper_deg], strict=True):
-            self.physical[IDS[joint]] = int(deg_to_tick(deg)) - self.get(IDS[joint], "Homing_Offset")
-        for shadow, master in SHADOW_OF.items():
-            self.physical[shadow] = self.present(master) - self.get(shadow, "Homing_Offset")
-
-    def load_calibration(self, calibration: dict[str, MotorCalibration]) -> None:
-        for motor, cal in calibration.items():
-            t = self.table[IDS[motor]]
-            t[REG["Drive_Mode"]] = cal.drive_mode
-            t[REG["Homing_Offset"]] = to_unsigned(cal.homing_offset, 4)
-            t[REG["Min_Position_Limit"]], t[REG["Max_Position_Limit"]] = cal.range_min, cal.range_max
-
-
-# ---- the DYNAMIXEL SDK objects the bus calls, over FakeServos
-class FakePortHandler:
-    def __init__(self):
-        self.is_open, self.is_using, self.baudrate = False, False, 1_000_000
-
-    def openPort(self):  # noqa: N802 - the SDK's names
-        self.is_open = True
-        return True
-
-    def closePort(self):  # noqa: N802
-        self.is_open = False
-
-    def clearPort(self):  # noqa: N802
-        pass
-
-    def setPacketTimeoutMillis(self, ms):  # noqa: N802
-        pass
-
-    def getBaudRate(self):  # noqa: N802
-        return self.baudrate
-
-    def setBaudRate(self, baudrate):  # noqa: N802
-        self.baudrate = baudrate
-        return True
-
-
-class FakePacketHandler:
-    def __init__(self, servos: FakeServos):
-        self.servos = servos
-
-    def getTxRxResult(self, comm):  # noqa: N802
-        return f"[fake] comm result {comm}"
-
-    def getRxPacketError(self, error):  # noqa: N802
-        return f"[fake] packet error {error}"
-
-    def ping(self, port, id_):
-        if id_ not in self.servos.table:
-            return 0, COMM_RX_TIMEOUT, 0
-        return self.servos.get(id_, "Model_Number"), COMM_SUCCESS, 0
-
-    def _read(self, port, id_, addr):
-        if self.servos.fail_reads:
-            return 0, COMM_RX_TIMEOUT, 0
-        return self.servos.read(id_, addr), COMM_SUCCESS, 0
-
-    read1ByteTxRx = read2ByteTxRx = read4ByteTxRx = _read  # noqa: N815
-
-    def writeTxRx(self, port, id_, addr, length, data):  # noqa: N802
-        if self.servos.fail_writes_of == REG_NAME[addr]:
-            return COMM_TX_FAIL, 0
-        return COMM_SUCCESS, self.servos.write([id_], addr, [int.from_bytes(bytes(data), "little")])
-
-
-class FakeSyncRead:
-    def __init__(self, servos: FakeServos):
-        self.servos, self.ids, self.start_address, self.data_length = servos, [], 0, 0
-
-    def clearParam(self):  # noqa: N802
-        self.ids = []
-
-    def addParam(self, id_):  # noqa: N802
-        self.ids.append(id_)
-        return True
-
-    def txRxPacket(self):  # noqa: N802
-        return COMM_RX_TIMEOUT if self.servos.fail_reads else COMM_SUCCESS
-
-    def getData(self, id_, addr, length):  # noqa: N802
-        return self.servos.read(id_, addr)
-
-
-class FakeSyncWrite:
-    def __init__(self, servos: FakeServos):
-        self.servos, self.params, self.start_address, self.data_length = servos, {}, 0, 0
-
-    def clearParam(self):  # noqa: N802
-        self.params = {}
-
-    def addParam(self, id_, data):  # noqa: N802
-        self.params[id_] = int.from_bytes(bytes(data), "little")
-        return True
-
-    def txPacket(self):  # noqa: N802
-        if self.servos.fail_writes_of == REG_NAME[self.start_address]:
-            return COMM_TX_FAIL
-        self.servos.write(list(self.params), self.start_address, list(self.params.values()))  # no status
-        return COMM_SUCCESS
-
-
-class FakeBus(DynamixelMotorsBus):
-    """LeRobot's DynamixelMotorsBus, its SDK objects swapped for FakeServos."""
-
-    def __init__(self, servos: FakeServos, port, motors, calibration=None):
-        super().__init__(port, motors, calibration)
-        self.port_handler = FakePortHandler()
-        self.packet_handler = FakePacketHandler(servos)
-        self.sync_reader = FakeSyncRead(servos)
-        self.sync_writer = FakeSyncWrite(servos)
-
-
-class FakeCamera:
-    """640x480 RGB: a green 480x480 centre between two red bands (the centre crop keeps only green)."""
-
-    def __init__(self):
-        self.is_connected = False
-        self.frame = np.zeros((480, 640, 3), np.uint8)
-        self.frame[:, :, 0] = 255
-        self.frame[:, 80:560] = (0, 255, 0)
-        self.fail_connect = False
-
-    def connect(self, warmup=True):
-        if self.fail_connect:
-            raise ConnectionError("[fake] camera not found")
-        self.is_connected = True
-
-    def read_latest(self, max_age_ms=500):
-        return self.frame.copy()
-
-    def disconnect(self):
-        self.is_connected = False
-
-
-class FakeClock:
-    """time.monotonic/time.sleep for move_to_neutral: sleeping advances the clock, no real waiting."""
-
-    def __init__(self):
-        self.now = 1000.0
-
-    def monotonic(self):
-        return self.now
-
-    def sleep(self, seconds):
-        self.now += seconds
-
 
 # ---- fixtures
-def interbotix_calibration() -> dict[str, MotorCalibration]:
-    """The calibration of an arm assembled as Interbotix ships it: zero pose at the half turn, no homing."""
-    names = {i: n for n, i in IDS.items()}
-    return {names[i]: MotorCalibration(i, int(i in REVERSED), 0, *TICK_LIMITS[i]) for i in IDS.values()}
-
-
 @pytest.fixture
 def servos(monkeypatch):
     """Fake servos behind every DynamixelMotorsBus the robot module creates; prompts fail the test."""
     s = FakeServos()
+    s.clock = FakeClock()  # bounded moves (neutral, parking) sleep on it, not for real
+    monkeypatch.setattr(widowx_module, "time", types.SimpleNamespace(monotonic=s.clock.monotonic, sleep=s.clock.sleep))
     monkeypatch.setattr(widowx_module, "DynamixelMotorsBus", lambda *a, **kw: FakeBus(s, *a, **kw))
     monkeypatch.setattr(widowx_module, "make_cameras_from_configs", lambda cfgs: {k: FakeCamera() for k in cfgs})
     monkeypatch.setattr("builtins.input", lambda *a: pytest.fail(f"unexpected prompt: {a}"))
@@ -449,15 +192,15 @@ def test_quantised_goals_are_kept_in_the_box(servos):
     for _ in range(5):
         measured = kin.inverse_kinematics(measured, target_pose)
     measured = tick_to_deg(deg_to_tick(measured))  # as read back from the motors
-    assert 0 == r._outside_workspace_m(measured)
+    assert 0 == r.controller.workspace.outside_m(measured)
     # every +-step combination of the first five joints; some leave the box (the check is not vacuous)
     signs = np.array(np.meshgrid(*[[-1, 1]] * 5)).reshape(5, -1).T
     steps = [np.append(s, 0) * lim.max_joint_step_deg for s in signs]
-    leaving = [st for st in steps if r._outside_workspace_m(measured + st) > 0]
+    leaving = [st for st in steps if r.controller.workspace.outside_m(measured + st) > 0]
     assert len(leaving) >= 4
     for st in leaving:
         ticks = r._arm_ticks(measured + st, measured)
-        assert r._outside_workspace_m(tick_to_deg(ticks)) == 0
+        assert r.controller.workspace.outside_m(tick_to_deg(ticks)) == 0
         assert np.all(np.abs(tick_to_deg(ticks) - measured) <= np.abs(st) + 1e-9)  # a part of the step
 
 
@@ -597,8 +340,25 @@ def test_explicit_gripper_degrees_are_used(servos):
     assert tick_to_deg(r._gripper_tick(lim.finger_open)) == pytest.approx(-50.0, abs=DEG_PER_TICK)
 
 
-def test_disconnect_turns_every_torque_off(robot, servos):
+def torque_offs(servos: FakeServos) -> list[Instruction]:
+    return [ins for ins in servos.of("Torque_Enable") if 0 in ins.values]
+
+
+def arm_deg(servos: FakeServos) -> np.ndarray:
+    return tick_to_deg(np.array([servos.present(IDS[j]) for j in ARM_JOINTS]))
+
+
+def test_disconnect_parks_the_arm_then_turns_every_torque_off(robot, servos):
+    robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.0) | {"ee_z.vel": -1.0})  # somewhere in the box
+    servos.log.clear()
     robot.disconnect()
+    park = np.asarray(robot.config.park_joints_deg)
+    goals, before = goal_rows(servos)
+    first_off = servos.log.index(torque_offs(servos)[0])
+    assert all(ins.name != "Goal_Position" for ins in servos.log[first_off:]), "no goal after the torque went off"
+    assert np.abs(arm_deg(servos) - park).max() <= robot.config.settle_tolerance_deg, "torque off only when parked"
+    step = np.abs(tick_to_deg(goals[:, :6]) - tick_to_deg(before[:, :6])).max()
+    assert step <= robot.config.limits.max_joint_step_deg + 1e-6, "parked by bounded steps"
     assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
     assert not robot.bus.is_connected and not any(c.is_connected for c in robot.cameras.values())
 
@@ -609,19 +369,141 @@ def test_disconnect_closes_everything_even_when_a_torque_write_fails(robot, serv
     assert not robot.bus.is_connected and not any(c.is_connected for c in robot.cameras.values())
 
 
-def test_a_bus_failure_mid_command_turns_the_torque_off(robot, servos):
-    servos.fail_writes_of = "Goal_Position"
-    with pytest.raises(WidowXBusError, match="sending the goal positions") as err:
+def test_a_garbled_packet_is_retried(robot, servos):
+    servos.garbled = robot.config.bus_retries  # every call fails that often, then succeeds on its last try
+    robot.get_observation()
+    servos.garbled = robot.config.bus_retries
+    robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.3))
+    assert robot.fault is None and len(servos.of("Goal_Position")) == 1
+
+
+@pytest.mark.parametrize("failing", ["write", "read"])
+def test_a_bus_failure_holds_the_arm_with_torque_on(robot, servos, caplog, failing):
+    """A failure that outlasts the retries: nothing more is sent, the torque stays on (the servos hold their last
+    goal), later commands are refused in one line, and disconnect closes the port without touching the arm."""
+    if failing == "write":
+        servos.fail_writes_of = "Goal_Position"
+        doing, call = "sending the goal positions", lambda: robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.3))
+    else:
+        servos.fail_reads = True
+        doing, call = "reading the joints", robot.get_observation
+    with pytest.raises(WidowXBusError, match=doing) as err:
+        call()
+    assert "\n" not in str(err.value) and isinstance(err.value, ConnectionError) and "torque on" in str(err.value)
+    servos.fail_writes_of, servos.fail_reads = None, False  # even once the bus works again: held until reconnected
+    n = len(servos.log)
+    with pytest.raises(WidowXBusError, match="refused"):
         robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.3))
-    assert "\n" not in str(err.value) and isinstance(err.value, ConnectionError)
-    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
+    held = arm_deg(servos)
+    with caplog.at_level(logging.WARNING, logger=widowx_module.__name__):
+        robot.disconnect()
+    assert len(servos.log) == n, "nothing sent after the fault: no goal, no torque off"
+    assert all(servos.get(i, "Torque_Enable") == 1 for i in IDS.values()) and np.allclose(arm_deg(servos), held)
+    (line,) = [r.getMessage() for r in caplog.records if "not parked" in r.getMessage()]
+    assert "holds its pose with torque on" in line and "ariel-park --robot.type=widowx" in line
+    assert not robot.bus.is_connected
 
 
-def test_a_bus_failure_while_reading_turns_the_torque_off(robot, servos):
-    servos.fail_reads = True
-    with pytest.raises(WidowXBusError, match="reading the joints"):
-        robot.get_observation()
-    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
+def test_ctrl_c_while_parking_is_the_emergency_stop(robot, servos, monkeypatch):
+    sleeps = []
+
+    def second_ctrl_c(seconds):
+        sleeps.append(seconds)
+        if len(sleeps) == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(widowx_module.time, "sleep", second_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        robot.disconnect()
+    assert robot.emergency_stopped and all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
+    assert not robot.bus.is_connected
+
+
+def test_connecting_to_an_arm_that_holds_its_pose_does_not_drop_it(robot, servos):
+    robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.0) | {"ee_z.vel": -1.0})
+    servos.fail_writes_of = "Goal_Position"
+    with pytest.raises(WidowXBusError):
+        robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.3))
+    robot.disconnect()  # held, torque on
+    servos.fail_writes_of = None
+    held, n = arm_deg(servos), len(servos.log)
+    again = WidowX(robot.config)
+    again.connect()
+    assert not [ins for ins in servos.log[n:] if ins.name == "Torque_Enable" and 0 in ins.values]
+    assert all(ins.name in ("Profile_Velocity", "Profile_Acceleration", "Goal_Position", "Torque_Enable")
+               for ins in servos.log[n:]), "no EEPROM write (it would need the torque off)"
+    assert np.abs(arm_deg(servos) - held).max() <= DEG_PER_TICK + 1e-9, "switching the torque on moved nothing"
+    again.disconnect()  # parks, then torque off
+    assert np.abs(arm_deg(servos) - np.asarray(again.config.park_joints_deg)).max() <= again.config.settle_tolerance_deg
+
+
+def test_one_process_per_serial_port(robot, servos):
+    from lerobot_ariel.ownership import OwnedElsewhereError
+
+    second = WidowX(make_config("second_owner"))
+    second.calibration = second.bus.calibration = robot.calibration
+    n = len(servos.log)
+    with pytest.raises(OwnedElsewhereError, match=f"pid {os.getpid()}.* owns the arm on /dev/null-fake"):
+        second.connect()
+    assert len(servos.log) == n and robot.bus.is_connected, "the second one touched nothing"
+    robot.disconnect()
+    second.connect()  # the port is free again
+    second.disconnect()
+
+
+def test_send_action_returns_the_step_executed(robot, servos):
+    """What lerobot-record logs is what the arm did: a full-scale action is cut to the joint-step bound, and
+    the returned action is the tool motion of the goals actually sent."""
+    kin, lim = robot.controller.kinematics, robot.config.limits
+    before = arm_deg(servos)
+    out = robot.send_action(dict(zip(ROBOT_ACTION_NAMES, [1.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0], strict=True)))
+    goal = tick_to_deg(goal_rows(servos)[0][-1, :6])
+    moved = (kin.forward_kinematics(goal)[:3, 3] - kin.forward_kinematics(before)[:3, 3]) / lim.xyz_action_scale
+    got = np.array([out[k] for k in ROBOT_ACTION_NAMES])
+    assert np.allclose(got[:3], moved, atol=1e-6) and np.abs(got[:3]).max() < 0.9, got
+    assert got[6] == -1.0
+
+
+def test_a_step_from_outside_the_joint_limits_is_bounded(robot, servos):
+    """From the measured pose, never from the limit it is clipped to: a shoulder 9 degrees past its soft limit is
+    led back by bounded steps."""
+    lim = robot.config.limits
+    outside = np.degrees(robot.controller.neutral_joints())
+    outside[1] = lim.joint_limits_deg["shoulder"][0] + lim.joint_margin_deg - 9.0
+    servos.set_pose(outside)
+    servos.log.clear()
+    for _ in range(3):
+        robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.0) | {"ee_x.vel": 1.0})
+    goals, before = goal_rows(servos)
+    step = np.abs(tick_to_deg(goals[:, :6]) - tick_to_deg(before[:, :6])).max()
+    assert step <= lim.max_joint_step_deg + 1e-6, f"a {step:.1f} deg step from outside the limits"
+    shoulder = tick_to_deg(goals[:, 1])
+    assert np.all(np.diff(np.r_[outside[1], shoulder]) >= -1e-9), "the shoulder only moves back in"
+
+
+def test_neutral_moves_stay_in_the_box_once_inside(robot, servos):
+    kin, lim = robot.controller.kinematics, robot.config.limits
+    base = np.asarray(lim.base_position)
+    # a pose in the box whose straight joint-space line to neutral takes the tool 24 mm out of it (found by search)
+    start = np.array([4.2, 41.6, 86.3, 27.1, 91.2, 82.2])
+    servos.set_pose(start)
+    ws = robot.controller.workspace
+    assert ws.outside_m(arm_deg(servos)) == 0
+    neutral = np.degrees(robot.controller.neutral_joints())
+    assert max(ws.outside_m(start + f * (neutral - start)) for f in np.linspace(0, 1, 41)) > 0.02
+    servos.log.clear()
+    robot.move_to_neutral()
+    assert np.abs(arm_deg(servos) - neutral).max() <= robot.config.settle_tolerance_deg
+    goals, _ = goal_rows(servos)
+    tcp = np.array([kin.forward_kinematics(q)[:3, 3] for q in tick_to_deg(goals[:, :6])]) + base
+    out = np.maximum(np.asarray(lim.workspace_low) - tcp, tcp - np.asarray(lim.workspace_high)).max()
+    assert out <= 1e-9, f"the move to neutral left the box by {out * 1e3:.2f} mm"
+
+
+def test_an_unreachable_neutral_pose_is_one_line(servos):
+    r = WidowX(make_config("far_neutral", limits=WidowXLimits(neutral_tcp=[1.5, 0.0, 0.3])))
+    with pytest.raises(ArielError, match="no joint pose puts the tool at --robot.limits.neutral_tcp"):
+        r.controller.neutral_joints()
 
 
 def test_a_failing_camera_at_connect_leaves_nothing_on(servos):
@@ -633,7 +515,7 @@ def test_a_failing_camera_at_connect_leaves_nothing_on(servos):
     with pytest.raises(ConnectionError, match="camera"):
         r.connect()
     assert not r.bus.is_connected
-    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
+    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values()), "it was off before connect"
 
 
 def run_calibration(servos: FakeServos, monkeypatch, zero_physical: dict[int, int]):
@@ -715,10 +597,8 @@ def test_connect_without_calibration_then_reading_says_what_to_run(servos):
 
 # ---- move_to_neutral
 @pytest.fixture
-def clock(monkeypatch):
-    c = FakeClock()
-    monkeypatch.setattr(widowx_module, "time", types.SimpleNamespace(monotonic=c.monotonic, sleep=c.sleep))
-    return c
+def clock(servos):
+    return servos.clock
 
 
 def test_move_to_neutral_in_bounded_steps(robot, servos, clock):
@@ -760,7 +640,100 @@ def test_make_robot_from_config_returns_widowx(servos):
 
 
 @pytest.mark.parametrize("bad", [{"image_size": 50}, {"settle_timeout_s": 0}, {"gripper_closed_deg": 5.0},
-                                 {"profile_velocity": 0}, {"gripper_pwm_limit": 900}])  # fmt: skip
+                                 {"profile_velocity": 0}, {"gripper_pwm_limit": 900}, {"bus_retries": -1},
+                                 {"park_joints_deg": [0, -120, 88, 0, 45, 0]}])  # fmt: skip
 def test_config_refuses_bad_values(bad):
     with pytest.raises(ArielError):
         WidowXConfig(port="/dev/null-fake", **bad)
+
+
+@pytest.mark.parametrize("limits, says", [
+    ({"joint_margin_deg": -1.0}, "joint_margin_deg must be >= 0"),
+    ({"joint_limits_deg": {**{j: [-100.0, 100.0] for j in ARM_JOINTS}, "elbow": [-123.0, 95.0]}},
+     "elbow -123.0..95.0 is wider than the wx250s' published -123.0..92.0"),
+    ({"max_joint_step_deg": 7.6}, "more than the wx250s servos follow at 24 Hz"),
+])  # fmt: skip
+def test_limits_are_checked_against_the_hardware_table(limits, says):
+    from lerobot_ariel.robots.widowx_sim import WidowXSimConfig
+
+    with pytest.raises(ArielError, match=says) as e:
+        WidowXConfig(port="/dev/null-fake", limits=WidowXLimits(**limits))
+    assert "\n" not in str(e.value)
+    WidowXConfig(port="/dev/null-fake", limits=WidowXLimits(max_joint_step_deg=7.5))  # 180 deg/s at 24 Hz
+    assert WidowXSimConfig().limits.max_joint_step_deg == 30.0  # the sim keeps its gym env's step
+
+
+# ---- Ctrl-C and SIGTERM in the online loop: the step finishes, the arm parks, then the torque goes off
+def _trial_env(robot):
+    from lerobot_ariel.online.trial_env import HumanSuccessLabel, RobotTrialEnv
+
+    return RobotTrialEnv(robot, "duck_in_box", "duck_out_of_box", {}, HumanSuccessLabel(ask=lambda q: "y"),
+                         prompt=lambda q: "")  # fmt: skip
+
+
+@pytest.mark.parametrize("signals", [["SIGINT"], ["SIGTERM"], ["SIGINT", "SIGINT"]])
+def test_a_signal_mid_trial_parks_the_arm_and_a_second_one_stops_it(robot, servos, monkeypatch, signals):
+    import signal as signal_module
+
+    from lerobot_ariel.online.graceful_stop import EmergencyStop, GracefulStop, StopRequested
+    from lerobot_ariel.practice import rollout
+
+    sent = []
+    send = robot.send_action
+
+    def send_and_signal(action):  # the signals arrive while the arm executes step 3 (in the middle of its I/O)
+        if len(sent) == 2:
+            for name in signals:
+                os.kill(os.getpid(), getattr(signal_module, name))
+        out = send(action)
+        sent.append(out)
+        return out
+
+    monkeypatch.setattr(robot, "send_action", send_and_signal)
+    env = _trial_env(robot)
+    announced = []
+    with GracefulStop(announce=announced.append), pytest.raises(KeyboardInterrupt) as stop:
+        try:
+            rollout(env, lambda obs: np.array([0.5, 0.5, -0.5, 0, 0, 0, 1.0]), env.arm_reset(), 10,
+                    ["observation.state"])  # fmt: skip
+        finally:
+            servos.log.append("closing")  # a marker: what follows is the close
+            env.close()
+    close_at = servos.log.index("closing")
+    offs = [i for i, ins in enumerate(servos.log) if i > close_at and ins.name == "Torque_Enable" and 0 in ins.values]
+    assert offs and not robot.bus.is_connected
+    if len(signals) == 1:
+        assert type(stop.value) is StopRequested and len(sent) == 3, "stopped after the step that was running"
+        assert announced and "parking the arm" in announced[0]
+        assert np.abs(arm_deg(servos) - np.asarray(robot.config.park_joints_deg)).max() <= 2.0
+        goals = [ins for ins in servos.log[close_at + 1 : offs[0]] if ins.name == "Goal_Position"]
+        assert goals, "it parked before the torque went off"
+    else:
+        assert type(stop.value) is EmergencyStop and robot.emergency_stopped
+        assert not [ins for ins in servos.log[close_at + 1 :] if getattr(ins, "name", "") == "Goal_Position"]
+
+
+def test_ariel_park_parks_an_arm_a_fault_left_holding(robot, servos, monkeypatch, capsys):
+    from lerobot_ariel.scripts import park as park_script
+
+    servos.fail_reads = True
+    with pytest.raises(WidowXBusError):
+        robot.get_observation()
+    robot.disconnect()  # held with torque on
+    servos.fail_reads = False
+    assert all(servos.get(i, "Torque_Enable") == 1 for i in IDS.values())
+    monkeypatch.setattr("sys.argv", ["ariel-park", "--robot.type=widowx", "--robot.port=/dev/null-fake",
+                                     f"--robot.id={robot.id}"])  # fmt: skip
+    park_script.main()
+    assert capsys.readouterr().out.strip().endswith("parked, torque off")
+    assert np.abs(arm_deg(servos) - np.asarray(robot.config.park_joints_deg)).max() <= 2.0
+    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values())
+
+
+def test_ariel_park_on_the_sim_and_a_robot_it_cannot_park():
+    from _cli import assert_one_line_error, run_cli
+
+    res = run_cli("ariel-park", "--robot.type=widowx_sim")
+    assert res.returncode == 0 and res.stdout.strip() == "ariel-park: widowx_sim parked", res.stderr[-2000:]
+    res = run_cli("ariel-park", "--robot.type=so100_follower", "--robot.port=/dev/null")
+    assert_one_line_error(res, "ariel-park", "--robot.type must be widowx or widowx_sim")

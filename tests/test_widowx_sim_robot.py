@@ -78,7 +78,8 @@ def test_interface_connect_observe_act_disconnect(sims):
         assert obs["ee_z.pos"] == pytest.approx(state[STATE_NAMES.index("ee.z")])
         before = obs["ee_z.pos"]
         sent = robot.send_action(action_dict([0, 0, -1, 0, 0, 0, 0]))
-        assert sent == action_dict([0, 0, -1, 0, 0, 0, 0])
+        # what the arm did: a full step down (the sim's 30-degree step bound does not cut it), nothing else
+        assert [sent[k] for k in ROBOT_ACTION_NAMES] == pytest.approx([0, 0, -1, 0, 0, 0, 0], abs=1e-3)
         assert robot.get_observation()["ee_z.pos"] < before - 0.01
         assert WidowXSim.connected() is robot
     finally:

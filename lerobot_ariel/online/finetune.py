@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 from ..dataset_schema import BACKWARD, DIRECTIONS, FORWARD, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING
+from ..ownership import folder_lock
 from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, TrialEnv, evaluate, evaluation_layouts, rollout
 from .actors import ActorVariants
 from .buffer import OnlineBuffer, prior_sample, to_policy_batch
@@ -51,6 +52,15 @@ __all__ = ["FinetuneError", "Finetuner", "LoopState"]
 
 class Finetuner:
     def __init__(self, cfg: FinetuneConfig, env: TrialEnv | None = None, eval_env: TrialEnv | None = None):
+        """Set-up (below); whatever fails on the way releases what it took: the run folder, a robot, envs."""
+        self.env = self.eval_env = self._owner = None
+        try:
+            self._set_up(cfg, env, eval_env)
+        except BaseException:
+            self.close(tidy=True)
+            raise
+
+    def _set_up(self, cfg: FinetuneConfig, env: TrialEnv | None, eval_env: TrialEnv | None) -> None:
         from lerobot.policies.factory import make_pre_post_processors
 
         from ..policies.ariel.modeling_ariel import ARIELPolicy
@@ -62,6 +72,8 @@ class Finetuner:
         if cfg.output_dir is None:
             raise FinetuneError("give --output_dir (where the online data, checkpoints and plots go)")
         self.cfg = cfg
+        # one process per run folder: a second ariel-finetune on it is refused before it touches anything
+        self._owner = folder_lock(cfg.output_dir, f"the run folder {cfg.output_dir}").acquire()
         self.run_dir = RunDir(cfg.output_dir)
         self.rule = ResetFreeRule(cfg.external_reset_every)
         self.rng = np.random.default_rng(cfg.seed)
@@ -137,6 +149,7 @@ class Finetuner:
         from tqdm.auto import tqdm
 
         cfg, st = self.cfg, self.state
+        self._owner.acquire()  # held from set-up to the run's end (a finished run frees its folder for the next)
         start = time.perf_counter() - st.wall_s
         if st.trial == 0 and not st.evals:
             self.logger.log_eval(st, self.evaluate())
@@ -161,12 +174,18 @@ class Finetuner:
             bar.close()
             self.logger.close()
         self.save_final()
+        self._owner.release()
         return st
 
-    def close(self) -> None:
-        """Release the worlds: simulators closed, a robot disconnected (its torque off)."""
-        for world in {id(w): w for w in (self.env, self.eval_env) if w is not None}.values():
-            world.close()
+    def close(self, tidy: bool = False) -> None:
+        """Release the worlds (simulators closed, a robot parked, then its torque off), then the run folder
+        (``tidy``, after a failed set-up: removed if nothing but its lock was written)."""
+        try:
+            for world in {id(w): w for w in (self.env, self.eval_env) if w is not None}.values():
+                world.close()
+        finally:
+            if self._owner is not None:
+                self._owner.release(tidy)
 
     def run_trial(self) -> dict:
         cfg, st = self.cfg, self.state

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..dataset_schema import CAMERA, FORWARD, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
 from ..practice import TrialEnv, TrialEnvError
+from . import graceful_stop
 
 
 def robot_obs_to_env(obs: dict[str, Any]) -> dict[str, Any]:
@@ -192,21 +193,27 @@ class RobotTrialEnv(TrialEnv):
         if self.in_sim:
             self.robot.set_task(self.task)
 
+    # A Ctrl-C or SIGTERM (graceful_stop) is acted on after each bounded move, never inside one; a person's
+    # prompt is interrupted at once (nothing moves then)
     def external_reset(self, seed: int | None = None) -> dict[str, Any]:
         if self.in_sim:
             self.robot.external_reset(seed=seed)
         else:
             self.robot.move_to_neutral()
-            self.prompt(f"external reset: set the scene up for {self.task_description()!r}, then press Enter ")
+            graceful_stop.check()
+            with graceful_stop.interruptible():
+                self.prompt(f"external reset: set the scene up for {self.task_description()!r}, then press Enter ")
         return self._observe()
 
     def arm_reset(self) -> dict[str, Any]:
         self.robot.move_to_neutral()
+        graceful_stop.check()
         return self._observe()
 
     def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
         self.robot.send_action(env_action_to_robot(action))
         obs = self._observe()
+        graceful_stop.check()
         return obs, self.reward.step_reward(obs, self.task_description())
 
     def needs_external_reset(self) -> str | None:
@@ -214,8 +221,14 @@ class RobotTrialEnv(TrialEnv):
         return check() if callable(check) else None
 
     def end_trial(self, rewards: list[float]) -> bool:
-        return self.reward.trial_success(rewards, self.task_description())
+        with graceful_stop.interruptible():
+            return self.reward.trial_success(rewards, self.task_description())
 
     def close(self) -> None:
-        if self.robot.is_connected:
-            self.robot.disconnect()
+        """Disconnect the robot: it parks, then its torque goes off; after an emergency stop, torque off now."""
+        if not self.robot.is_connected:
+            return
+        stop = graceful_stop.active()
+        if stop is not None and stop.emergency and hasattr(self.robot, "emergency_stop"):
+            self.robot.emergency_stop("a second Ctrl-C")
+        self.robot.disconnect()

@@ -51,7 +51,11 @@ def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[Tr
     ev = None
     if cfg.eval_episodes:
         if cfg.robot.type == "widowx_sim":
-            ev = _robot_world(cfg, replace(cfg.robot, id=f"{cfg.robot.id or 'sim'}-eval"), cfg.seed + 1)
+            try:
+                ev = _robot_world(cfg, replace(cfg.robot, id=f"{cfg.robot.id or 'sim'}-eval"), cfg.seed + 1)
+            except BaseException:
+                env.close()  # the training robot is connected already
+                raise
         else:
             ev = env
     return env, ev
@@ -75,12 +79,16 @@ def _robot_world(cfg: FinetuneConfig, robot_cfg, seed: int) -> RobotTrialEnv:
     source = cfg.reward.source
     if source == "auto":
         source = "sim" if robot_cfg.type == "widowx_sim" else "label"
-    if source in ("sim", "person_in_sim"):  # the stand-in person wraps the world (make_worlds); eval asks the sim
-        reward = SimSuccess(robot)
-    elif source == "classifier":
-        reward = ClassifierReward(lerobot_reward_classifier(str(cfg.reward.classifier_path), cfg.device),
-                                  cfg.reward.threshold)  # fmt: skip
-    else:
-        reward = HumanSuccessLabel()
+    try:
+        if source in ("sim", "person_in_sim"):  # the stand-in person wraps the world (make_worlds); eval asks the sim
+            reward = SimSuccess(robot)
+        elif source == "classifier":
+            reward = ClassifierReward(lerobot_reward_classifier(str(cfg.reward.classifier_path), cfg.device),
+                                      cfg.reward.threshold)  # fmt: skip
+        else:
+            reward = HumanSuccessLabel()
+    except BaseException:
+        robot.disconnect()  # parks it; nothing else is open yet
+        raise
     names = (task.name, task.reverse)
     return RobotTrialEnv(robot, *names, {n: registry.get(n).description for n in names}, reward)

@@ -44,9 +44,10 @@ from lerobot.utils.rotation import Rotation
 from ...dataset_schema import ARM_JOINTS, ROBOT_ACTION_NAMES
 from ...sim.robot import DOWN_ORIENTATION
 from .config_control import WidowXLimits
-from .kinematics import WidowXKinematics
+from .kinematics import WidowXKinematics, rotation_error_deg
 
 GRIPPER = "gripper"
+NEUTRAL_TOLERANCE_MM, NEUTRAL_TOLERANCE_DEG = 1.0, 1.0  # how close the IK must put the tool at neutral
 PATH_FRACTIONS = (0.25, 0.5, 0.75, 1.0)  # of a joint step, where WorkspaceGuard checks the tool
 
 
@@ -139,16 +140,23 @@ class JointSafety(RobotActionProcessorStep):
         self.high = np.array([self.limits.joint_limits_deg[j][1] - m for j in ARM_JOINTS])
 
     def bound(self, target_deg: np.ndarray, measured_deg: np.ndarray) -> np.ndarray:
-        """``target_deg`` within the joint limits and one step of the measured joints (non-finite: hold).
+        """``target_deg`` within the joint limits, at most one step from the measured joints (non-finite: hold).
 
-        The step is scaled as a whole, not clipped per joint, so the tool keeps its direction of motion."""
-        measured = np.clip(measured_deg, self.low, self.high)  # a joint found outside its limit is led back in
+        The step is taken from where the joints really are, also outside the limits (the sleep pose, an arm
+        moved by hand): such a joint is led back in by bounded steps, never jumped to the limit. Each joint's
+        command lies between its measured value and its target clipped into the limits. The step is scaled
+        as a whole, not clipped per joint, so the tool keeps its direction of motion."""
+        measured = np.asarray(measured_deg, dtype=float)
         target = np.clip(np.where(np.isfinite(target_deg), target_deg, measured), self.low, self.high)
         delta = target - measured
         largest = float(np.max(np.abs(delta)))
         if largest > self.limits.max_joint_step_deg:
             delta *= self.limits.max_joint_step_deg / largest
-        return np.clip(measured + delta, self.low, self.high)
+        return measured + delta
+
+    def within(self, joints_deg: np.ndarray) -> bool:
+        """Whether every joint is inside its limit less the margin."""
+        return bool(np.all((joints_deg >= self.low - 1e-9) & (joints_deg <= self.high + 1e-9)))
 
     def action(self, action: dict) -> dict:
         _set_joints(action, self.bound(_joints(action), _joints(self.transition.get("observation"))))
@@ -193,25 +201,31 @@ class WorkspaceGuard(RobotActionProcessorStep):
         delta = target_deg - measured_deg
         return max(self.outside_m(measured_deg + f * delta) for f in PATH_FRACTIONS)
 
-    def guard(self, target_deg: np.ndarray, measured_deg: np.ndarray) -> np.ndarray:
+    def guard(self, target_deg: np.ndarray, measured_deg: np.ndarray, quantise=None) -> np.ndarray:
+        """The longest part of the step toward ``target_deg`` whose path keeps the tool in the box.
+
+        ``quantise`` maps joints to what the motors will execute (the real arm's whole encoder ticks): the
+        executed joints are checked, not the float ones, since rounding can move the tool by about a
+        millimetre, and from the box's edge that would be outside, step after step."""
+        q = quantise or (lambda joints: joints)
         outside = self.outside_m(measured_deg)
         # Near the box (servo lag, a push) the command must be inside it; only from far outside (the sleep
         # pose, moved by hand) may it stay outside, if no farther than now. Without the band, lag would
         # ratchet the allowance outward step by step.
         allowed = outside if outside > self.band_m else 0.0
-        if self.path_outside_m(measured_deg, target_deg) <= allowed:
-            return target_deg
+        if self.path_outside_m(measured_deg, q(target_deg)) <= allowed:
+            return q(target_deg)
         if outside > allowed:  # a little outside and the command does not go in: hold still
-            return measured_deg
+            return q(measured_deg)
         lo, hi = 0.0, 1.0
         delta = target_deg - measured_deg
         for _ in range(self.bisections):
             mid = (lo + hi) / 2
-            if self.path_outside_m(measured_deg, measured_deg + mid * delta) <= allowed:
+            if self.path_outside_m(measured_deg, q(measured_deg + mid * delta)) <= allowed:
                 lo = mid
             else:
                 hi = mid
-        return measured_deg + lo * delta
+        return q(measured_deg + lo * delta)
 
     def action(self, action: dict) -> dict:
         _set_joints(action, self.guard(_joints(action), _joints(self.transition.get("observation"))))
@@ -239,6 +253,7 @@ class ArmController:
         self.base = np.asarray(self.limits.base_position, dtype=float)
         self.gripper = GripperCommandToFinger(self.limits)
         self.safety = JointSafety(self.limits)
+        self.workspace = WorkspaceGuard(self.kinematics, self.limits)
         s = self.limits.xyz_action_scale
         self.pipeline = RobotProcessorPipeline[tuple[dict, dict], dict](
             steps=[
@@ -259,7 +274,7 @@ class ArmController:
                 self.gripper,
                 InverseKinematicsEEToJoints(self.kinematics, [*ARM_JOINTS, GRIPPER], orientation_weight=1.0),
                 self.safety,
-                WorkspaceGuard(self.kinematics, self.limits),  # after the joint bounds: shortening keeps them
+                self.workspace,  # after the joint bounds: shortening keeps them
             ],
             to_transition=robot_action_observation_to_transition,
             to_output=transition_to_robot_action,
@@ -293,8 +308,32 @@ class ArmController:
         t = self.kinematics.forward_kinematics(np.degrees(joints_rad))
         return t[:3, 3] + self.base, Rotation.from_matrix(t[:3, :3]).as_quat()
 
+    def executed_action(self, measured_rad: np.ndarray, goal_rad: np.ndarray, gripper: float) -> np.ndarray:
+        """The 7-D action (the inverse of ArielActionToEEDelta) that moves the tool from the measured joints to
+        the joints actually commanded, after every bound shortened the step: what a dataset should log."""
+        before = self.kinematics.forward_kinematics(np.degrees(measured_rad))
+        after = self.kinematics.forward_kinematics(np.degrees(goal_rad))
+        xyz = (after[:3, 3] - before[:3, 3]) / self.limits.xyz_action_scale
+        turn = after[:3, :3] @ before[:3, :3].T  # the world-frame rotation the step made
+        quat = Rotation.from_matrix(turn).as_quat()
+        scale = self.limits.rot_action_scale
+        rot = np.asarray(p.getEulerFromQuaternion(quat)) / scale if scale else np.zeros(3)
+        return np.clip(np.concatenate([xyz, rot, [gripper]]), -1.0, 1.0)
+
+    def action_toward(self, target_rad: np.ndarray, measured_rad: np.ndarray) -> np.ndarray:
+        """The 7-D action (gripper open) that moves the tool straight toward its pose at ``target_rad``: what
+        takes the arm to neutral through the pipeline, so in the workspace box and by bounded steps, where a
+        straight line in joint space could swing the tool out of the box."""
+        target = self.kinematics.forward_kinematics(np.degrees(target_rad))
+        now = self.kinematics.forward_kinematics(np.degrees(measured_rad))
+        xyz = (target[:3, 3] - now[:3, 3]) / self.limits.xyz_action_scale
+        quat = Rotation.from_matrix(target[:3, :3] @ now[:3, :3].T).as_quat()
+        scale = self.limits.rot_action_scale
+        rot = np.asarray(p.getEulerFromQuaternion(quat)) / scale if scale else np.zeros(3)
+        return np.clip(np.concatenate([xyz, rot, [1.0]]), -1.0, 1.0)
+
     def neutral_joints(self, seed_rad: np.ndarray | None = None) -> np.ndarray:
-        """Joints (rad) that put the tool at ``neutral_tcp`` pointing down."""
+        """Joints (rad) that put the tool at ``neutral_tcp`` pointing down; ArielError if the IK cannot."""
         target = np.eye(4)
         target[:3, :3] = np.asarray(p.getMatrixFromQuaternion(DOWN_ORIENTATION)).reshape(3, 3)
         target[:3, 3] = np.asarray(self.limits.neutral_tcp) - self.base
@@ -305,6 +344,17 @@ class ArmController:
         q = kin(self.kinematics, np.degrees(seed_rad), target)
         for _ in range(10):  # from far away placo needs more than one call's iterations
             q = kin(self.kinematics, q, target)
+        reached = self.kinematics.forward_kinematics(q)
+        miss_mm = float(np.linalg.norm(reached[:3, 3] - target[:3, 3])) * 1e3
+        miss_deg = rotation_error_deg(reached[:3, :3], target[:3, :3])
+        if miss_mm > NEUTRAL_TOLERANCE_MM or miss_deg > NEUTRAL_TOLERANCE_DEG or not self.safety.within(q):
+            from ...errors import ArielError
+
+            raise ArielError(
+                f"no joint pose puts the tool at --robot.limits.neutral_tcp={list(self.limits.neutral_tcp)} "
+                f"pointing down within the joint limits (the IK is {miss_mm:.1f} mm, {miss_deg:.1f} deg off): "
+                "choose a neutral_tcp inside the workspace box, nearer the base"
+            )
         return np.radians(q)
 
     def step_toward(self, target_rad: np.ndarray, measured_rad: np.ndarray) -> np.ndarray:

@@ -5,13 +5,17 @@ trained in sim commands the arm with the same step sizes; joint limits are Inter
 limits (``interbotix_xsarm_descriptions/urdf/wx250s.urdf.xacro``, the same as ``assets/wx250s.urdf``)
 less a margin; the joint-step bound follows the servos' ``Velocity_Limit: 131`` (131 x 0.229 rpm =
 180 deg/s, ``interbotix_xsarm_control/config/wx250s.yaml``): 6 deg per command at 24 Hz is 144 deg/s.
+
+Checked against that hardware table (``validate``): a negative margin, a joint range wider than the
+published one, or (``check_real_arm``, the real arm only) a step faster than the servos can follow at the
+control rate is refused in one line. ``widowx_sim`` keeps its larger step (its gym env's).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ...dataset_schema import ARM_JOINTS
+from ...dataset_schema import ARM_JOINTS, FPS
 from ...sim.robot import RobotSettings
 
 _SIM = RobotSettings()
@@ -25,6 +29,12 @@ WX250S_JOINT_LIMITS_DEG = {
     "wrist_angle": (-100.0, 123.0),
     "wrist_rotate": (-180.0, 180.0),
 }
+
+# The servos' top speed (wx250s.yaml's Velocity_Limit 131, in units of 0.229 rpm): 180 deg/s; a bigger step per
+# command than this at the control rate is one they cannot follow, so the arm would lag its goals
+SERVO_SPEED_DEG_S = round(131 * 0.229 * 360 / 60)  # 179.99
+SERVO_MAX_STEP_DEG = SERVO_SPEED_DEG_S / FPS  # 7.5 deg per command at 24 Hz
+MAX_STEP_DEG = 30.0  # any robot, the sim's included
 
 
 @dataclass
@@ -66,14 +76,36 @@ class WidowXLimits:
             )
         if set(self.joint_limits_deg) != set(ARM_JOINTS):
             raise ArielError(f"--robot.limits.joint_limits_deg needs exactly the joints {list(ARM_JOINTS)}")
+        if not self.joint_margin_deg >= 0:
+            raise ArielError(
+                f"--robot.limits.joint_margin_deg must be >= 0 (it keeps the joints clear of their limits), "
+                f"got {self.joint_margin_deg}"
+            )
         for name, (lo, hi) in self.joint_limits_deg.items():
+            hw_lo, hw_hi = WX250S_JOINT_LIMITS_DEG[name]
+            if lo < hw_lo or hi > hw_hi:
+                raise ArielError(
+                    f"--robot.limits.joint_limits_deg: {name} {lo}..{hi} is wider than the wx250s' published "
+                    f"{hw_lo}..{hw_hi} deg (Interbotix wx250s.urdf.xacro): keep it within"
+                )
             if lo + self.joint_margin_deg >= hi - self.joint_margin_deg:
                 raise ArielError(f"--robot.limits.joint_limits_deg: {name} range {lo}..{hi} is empty after the margin")
-        if not 0 < self.max_joint_step_deg <= 30:
-            raise ArielError("--robot.limits.max_joint_step_deg must be in (0, 30]")
+        if not 0 < self.max_joint_step_deg <= MAX_STEP_DEG:
+            raise ArielError(f"--robot.limits.max_joint_step_deg must be in (0, {MAX_STEP_DEG:g}]")
         if not 0 <= self.finger_closed < self.finger_open <= 0.04:
             raise ArielError("--robot.limits.finger_closed/finger_open: need 0 <= closed < open <= 0.04 m")
         if self.xyz_action_scale <= 0 or self.rot_action_scale < 0 or self.ik_iterations < 1 or self.ik_restarts < 0:
             raise ArielError(
                 "--robot.limits: action scales must be positive, ik_iterations at least 1, ik_restarts >= 0"
+            )
+
+    def check_real_arm(self) -> None:
+        """The real arm's servos follow at most SERVO_MAX_STEP_DEG per command at the control rate."""
+        from ...errors import ArielError
+
+        if self.max_joint_step_deg > SERVO_MAX_STEP_DEG:
+            raise ArielError(
+                f"--robot.limits.max_joint_step_deg={self.max_joint_step_deg:g} is more than the wx250s servos "
+                f"follow at {FPS} Hz ({SERVO_SPEED_DEG_S:.0f} deg/s, at most {SERVO_MAX_STEP_DEG:.1f} deg per "
+                "command): lower it"
             )

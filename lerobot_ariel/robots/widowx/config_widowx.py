@@ -8,7 +8,7 @@ from lerobot.cameras import CameraConfig
 from lerobot.cameras.opencv import OpenCVCameraConfig
 from lerobot.robots.config import RobotConfig
 
-from ...dataset_schema import CAMERA
+from ...dataset_schema import ARM_JOINTS, CAMERA
 from ..control import WidowXLimits
 from .motors import VELOCITY_LIMIT
 
@@ -25,8 +25,14 @@ def _default_cameras() -> dict[str, CameraConfig]:
 class WidowXConfig(RobotConfig):
     # Serial port of the U2D2 / DYNAMIXEL adapter: /dev/ttyDXL with Interbotix's udev rule, else /dev/ttyUSB0
     port: str
-    # Torque off on every motor when disconnecting (the arm then sags: park it with move_to_neutral first)
+    # Disconnecting parks the arm (neutral, then park_joints_deg, by bounded steps), then switches every
+    # motor's torque off; False leaves the arm where it is, holding its pose with torque on
     disable_torque_on_disconnect: bool = True
+    # The parking pose (arm joints, degrees): Interbotix's sleep pose (wx250s.yaml, [0, -1.80, 1.55, 0, 0.8, 0]
+    # rad), the arm folded onto its rest, where it stays put with the torque off
+    park_joints_deg: list[float] = field(default_factory=lambda: [0.0, -103.13, 88.81, 0.0, 45.84, 0.0])
+    # Retries of every bus read and write before a failure holds the arm (LeRobot's num_retry)
+    bus_retries: int = 3
     # Cameras; frames are centre-cropped to a square and resized to image_size (policies see the sim's size)
     cameras: dict[str, CameraConfig] = field(default_factory=_default_cameras)
     # Side of the square images in observations (48, 64 or 128 px, as the sim renders them)
@@ -67,5 +73,18 @@ class WidowXConfig(RobotConfig):
             raise ArielError(f"--robot.profile_velocity must be in 1..{VELOCITY_LIMIT} (0 would lift the speed cap)")
         if self.profile_acceleration < 1:
             raise ArielError("--robot.profile_acceleration must be at least 1 (0 is unlimited acceleration)")
+        self.limits.check_real_arm()
+        if len(self.park_joints_deg) != len(ARM_JOINTS) or not self.limits_hold(self.park_joints_deg):
+            raise ArielError(
+                f"--robot.park_joints_deg needs {len(ARM_JOINTS)} angles ({', '.join(ARM_JOINTS)}) inside the joint "
+                f"limits less the margin, got {self.park_joints_deg}"
+            )
+        if not 0 <= self.bus_retries <= 20:
+            raise ArielError(f"--robot.bus_retries must be in 0..20, got {self.bus_retries}")
         if not 1 <= self.gripper_pwm_limit <= PWM_MAX:
             raise ArielError(f"--robot.gripper_pwm_limit must be in 1..{PWM_MAX}")
+
+    def limits_hold(self, joints_deg: list[float]) -> bool:
+        m = self.limits.joint_margin_deg
+        lims = [self.limits.joint_limits_deg[j] for j in ARM_JOINTS]
+        return all(lo + m <= v <= hi - m for v, (lo, hi) in zip(joints_deg, lims, strict=True))

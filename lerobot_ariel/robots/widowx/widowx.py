@@ -10,6 +10,14 @@ joint limits, bounded steps, gripper latch) therefore runs inside ``send_action`
 
 Motors (``motors.py``, from Interbotix's ``interbotix_xsarm_control/config/wx250s.yaml``): only the seven
 masters are commanded; the shoulder and elbow shadows follow their masters through Secondary_ID.
+
+Failing safe (what a person near the arm relies on):
+- A bus read or write is retried (``--robot.bus_retries``). One that still fails holds the arm: the torque
+  stays on, the servos keep their last goal, every later command is refused, and ``disconnect`` closes the
+  port without touching the torque. ``ariel-park`` parks it once the cause is fixed.
+- ``disconnect`` parks the arm (neutral, then the Interbotix sleep pose, by bounded steps) and only then
+  switches the torque off. A Ctrl-C while it parks is the emergency stop: torque off where the arm is.
+- One process per serial port (``ownership.port_lock``): a second one is refused in one line at connect.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from lerobot.utils.errors import DeviceNotConnectedError
 
 from ...dataset_schema import ARM_JOINTS, FPS, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
 from ...errors import ArielError, one_line
+from ...ownership import port_lock
 from ..control import ActionRefused, ArmController, parse_action
 from .config_widowx import WidowXConfig
 from .motors import (
@@ -54,9 +63,7 @@ from .motors import (
 logger = logging.getLogger(__name__)
 
 REFUSAL_LOG_EVERY = 100  # a refused action logs one line: the first, then every 100th
-# Fractions of the step tried, largest first, when the quantised goals would put the tool centre point
-# outside the workspace box; 0 holds the arm where it is (the gripper still moves)
-WORKSPACE_STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625, 0.0)
+NEUTRAL_APPROACH_STEPS = 400  # at most, of the tool's straight approach to neutral (~17 s at 24 Hz)
 ZERO_POSE_PROMPT = (
     "Move {robot} to its zero pose (every joint at 0, Interbotix's 'home' pose: upper arm upright, forearm "
     "and gripper level and pointing straight ahead, wrist not rolled), the gripper half open, and press ENTER..."
@@ -64,7 +71,20 @@ ZERO_POSE_PROMPT = (
 
 
 class WidowXBusError(ArielError, ConnectionError):
-    """The Dynamixel bus failed while commanding or reading the arm; torque has been switched off."""
+    """The Dynamixel bus failed, retries included; the torque stays on and the arm holds its last goal."""
+
+
+def _retry_by_default(bus: DynamixelMotorsBus, retries: int) -> None:
+    """Every read and write of ``bus`` retried ``retries`` times unless told otherwise, also those LeRobot makes
+    itself (calibration, set-up): one garbled status packet must not fail a connect or a trial."""
+    for name in ("read", "write", "sync_read", "sync_write"):
+        method = getattr(bus, name)
+
+        def retrying(*args, _method=method, **kwargs):
+            kwargs.setdefault("num_retry", retries)
+            return _method(*args, **kwargs)
+
+        setattr(bus, name, retrying)
 
 
 def square_image(frame: np.ndarray, size: int) -> np.ndarray:
@@ -86,9 +106,14 @@ class WidowX(Robot):
         super().__init__(config)
         self.config = config
         self.bus = DynamixelMotorsBus(port=config.port, motors=wx250s_motors(), calibration=self.calibration)
+        _retry_by_default(self.bus, config.bus_retries)
         self.cameras = make_cameras_from_configs(config.cameras)
         self.controller = ArmController(config.limits)
         self.refusals = 0  # actions refused since construction (the arm held still for each)
+        self.fault: str | None = None  # the bus failure that holds the arm (set once, cleared by connect)
+        self.parked = False  # at the parking pose since the last move
+        self.emergency_stopped = False
+        self._owner = port_lock(config.port)
 
     # ---- features ---------------------------------------------------------------------------------
     @cached_property
@@ -109,35 +134,73 @@ class WidowX(Robot):
     def connect(self, calibrate: bool = True) -> None:
         """Bus, calibration (asked for when missing or not what the motors hold), motor set-up, cameras.
 
-        Whatever fails on the way (also Ctrl-C at a calibration prompt) switches the torque off and closes
-        what was opened before the error goes on."""
+        The port is taken for this process first (a second one is refused in one line). Whatever fails on
+        the way (also Ctrl-C at a calibration prompt) closes what was opened before the error goes on; the
+        torque goes back off only if it was off before (an arm that held its pose keeps holding it)."""
+        self._owner.acquire()
+        self.fault, self.parked, self.emergency_stopped = None, False, False
+        torque_was_on = None
         try:
             self.bus.connect()
+            torque_was_on = self._torque_is_on()
             if not self.is_calibrated and calibrate:
                 logger.info("The motors' calibration differs from the calibration file, or there is no file")
                 self.calibrate()
+                torque_was_on = False  # calibrating leaves it off
             self.configure()
             for cam in self.cameras.values():
                 cam.connect()
         except BaseException:
-            self._release()
+            if self.bus.is_connected and torque_was_on is False:
+                self._torque_off()
+            self._close()
             raise
         logger.info(f"{self} connected.")
 
     def disconnect(self) -> None:
-        """Torque off (if ``disable_torque_on_disconnect``), then close the bus and the cameras."""
+        """Park, then torque off (``disable_torque_on_disconnect``), then close the bus and the cameras.
+
+        After a bus failure (``fault``) the arm is not moved and the torque stays on: it holds its pose."""
         if not self.bus.is_connected and not any(cam.is_connected for cam in self.cameras.values()):
             raise DeviceNotConnectedError(f"{self} is not connected.")
-        self._release()
+        try:
+            if self.bus.is_connected and self.config.disable_torque_on_disconnect and not self.emergency_stopped:
+                self.park_and_release()
+        finally:
+            self._close()
         logger.info(f"{self} disconnected.")
 
-    def _release(self) -> None:
-        """Close whatever is open, each part whatever the others do (also on error paths)."""
-        if self.bus.is_connected:
-            if self.config.disable_torque_on_disconnect:
-                self._torque_off()
+    def park_and_release(self) -> bool:
+        """Park the arm, then switch its torque off; True if it did. A fault (before or while parking) keeps
+        the torque on, with one line saying so; a Ctrl-C while parking is the emergency stop."""
+        if self.fault is None:
             try:
-                self.bus.disconnect(disable_torque=False)  # the torque went off motor by motor above
+                self.park()
+            except KeyboardInterrupt:
+                self.emergency_stop("Ctrl-C while parking")
+                raise
+            except Exception as e:  # noqa: BLE001 - whatever stopped the parking, the arm is held, not dropped
+                self.fault = self.fault or one_line(e)
+        if self.fault is not None:
+            logger.warning(
+                f"{self}: not parked ({self.fault}); the arm holds its pose with torque on. Fix the cause, "
+                f"then park it: ariel-park --robot.type=widowx --robot.port={self.config.port} --robot.id={self.id}"
+            )
+            return False
+        self._torque_off()
+        return True
+
+    def emergency_stop(self, why: str = "emergency stop") -> None:
+        """Torque off on every motor now, wherever the arm is (it falls): only when the user asks."""
+        self.emergency_stopped = True
+        logger.warning(f"{self}: {why}: emergency stop, torque off where the arm is")
+        self._torque_off()
+
+    def _close(self) -> None:
+        """Close whatever is open, each part whatever the others do, the torque untouched; then free the port."""
+        if self.bus.is_connected:
+            try:
+                self.bus.disconnect(disable_torque=False)
             except Exception as e:  # noqa: BLE001 - closing must go on to the cameras
                 logger.warning(f"{self}: closing the bus failed: {one_line(e)}")
         for name, cam in self.cameras.items():
@@ -146,6 +209,12 @@ class WidowX(Robot):
                     cam.disconnect()
                 except Exception as e:  # noqa: BLE001
                     logger.warning(f"{self}: closing camera {name!r} failed: {one_line(e)}")
+        self._owner.release()
+
+    def _torque_is_on(self) -> bool:
+        """Whether any master holds torque (an arm left holding its pose by an earlier fault)."""
+        values = self.bus.sync_read("Torque_Enable", list(MASTERS), num_retry=self.config.bus_retries)
+        return any(int(v) for v in values.values())
 
     def _torque_off(self) -> None:
         """Torque off on every motor, shadows included, one by one so one failing motor does not keep the
@@ -162,12 +231,20 @@ class WidowX(Robot):
 
     @contextmanager
     def _bus_guard(self, doing: str) -> Iterator[None]:
-        """A bus failure inside: torque off (best effort), then one line saying what failed."""
+        """A bus failure inside (after the calls' own retries) holds the arm: one line saying what failed.
+
+        Nothing more is sent: the servos keep the torque on and their last goal, a bounded step from where
+        they were. Every later command is refused the same way until the robot is connected again."""
+        if self.fault is not None:
+            raise WidowXBusError(f"{self}: refused while {doing}: {self.fault}")
         try:
             yield
         except Exception as e:
-            self._torque_off()
-            raise WidowXBusError(f"{self}: the Dynamixel bus failed while {doing}, torque is off: {one_line(e)}") from e
+            self.fault = (
+                f"the Dynamixel bus failed while {doing} ({self.config.bus_retries} retries): {one_line(e)}; "
+                "the arm holds its last goal with torque on"
+            )
+            raise WidowXBusError(f"{self}: {self.fault}") from e
 
     # ---- calibration and set-up ----------------------------------------------------------------------
     @property
@@ -245,20 +322,44 @@ class WidowX(Robot):
         Gripper: position mode too, with PWM_Limit as the grip force cap: the XL430-W250 has neither a
         current sensor nor current-based position mode (``MODEL_OPERATING_MODES`` in LeRobot's tables.py),
         and a position goal keeps the linear motor-angle-to-finger map of the sim's finger positions
-        (Interbotix's own PWM-mode gripper has no position to map)."""
-        with self.bus.torque_disabled():
+        (Interbotix's own PWM-mode gripper has no position to map).
+
+        The EEPROM part needs the torque off, so it runs only where the motors differ from it: an arm that
+        already holds its pose (left so by a fault) keeps holding it. The goals are set to where the joints
+        are before the torque comes on, so switching it on moves nothing."""
+        if not self._eeprom_matches():
+            self.bus.disable_torque(num_retry=self.config.bus_retries)
             self.bus.configure_motors()  # Return_Delay_Time 0
             for motor in self.bus.motors:
                 self.bus.write("Drive_Mode", motor, DRIVE_MODES[motor])
                 self.bus.write("Operating_Mode", motor, OperatingMode.POSITION.value)
                 self.bus.write("Velocity_Limit", motor, VELOCITY_LIMIT)
-                self.bus.write("Profile_Velocity", motor, self.config.profile_velocity)
-                self.bus.write("Profile_Acceleration", motor, self.config.profile_acceleration)
             # A shadow executes the RAM writes (Goal_Position, Torque_Enable) sent to its Secondary_ID and
             # answers nothing; EEPROM writes to the master (drive mode, homing) never reach it
             for shadow, master in SHADOWS.items():
                 self.bus.write("Secondary_ID", shadow, self.bus.motors[master].id)
             self.bus.write("PWM_Limit", GRIPPER, self.config.gripper_pwm_limit)
+        for motor in self.bus.motors:  # RAM: written with the torque on or off alike
+            self.bus.write("Profile_Velocity", motor, self.config.profile_velocity)
+            self.bus.write("Profile_Acceleration", motor, self.config.profile_acceleration)
+        if self.bus.calibration and all(m in self.bus.calibration for m in MASTERS):
+            present = self.bus.sync_read("Present_Position", list(MASTERS), num_retry=self.config.bus_retries)
+            self.bus.sync_write("Goal_Position", present, num_retry=self.config.bus_retries)
+        self.bus.enable_torque(num_retry=self.config.bus_retries)
+
+    def _eeprom_matches(self) -> bool:
+        """Whether every motor already holds what configure() would write to its EEPROM."""
+        try:
+            for motor in self.bus.motors:
+                want = {"Drive_Mode": DRIVE_MODES[motor], "Operating_Mode": OperatingMode.POSITION.value,
+                        "Velocity_Limit": VELOCITY_LIMIT}  # fmt: skip
+                if any(self.bus.read(r, motor, normalize=False) != v for r, v in want.items()):
+                    return False
+            shadows = all(self.bus.read("Secondary_ID", s, normalize=False) == self.bus.motors[m].id
+                          for s, m in SHADOWS.items())  # fmt: skip
+            return shadows and self.bus.read("PWM_Limit", GRIPPER, normalize=False) == self.config.gripper_pwm_limit
+        except Exception:  # noqa: BLE001 - unreadable: configure it
+            return False
 
     def setup_motors(self) -> None:
         for motor in reversed(self.bus.motors):
@@ -278,7 +379,7 @@ class WidowX(Robot):
 
     def _read_masters_deg(self) -> dict[str, float]:
         """Joint angles (degrees, 0 at the zero pose) of the masters, the gripper's motor angle included."""
-        bus_deg = self.bus.sync_read("Present_Position", list(MASTERS))
+        bus_deg = self.bus.sync_read("Present_Position", list(MASTERS), num_retry=self.config.bus_retries)
         return {m: v + offset_deg(self.bus.calibration[m]) for m, v in bus_deg.items()}
 
     @check_if_not_connected
@@ -321,44 +422,28 @@ class WidowX(Robot):
         return int(min(max(tick, math.ceil(lo)), math.floor(hi)))
 
     # ---- commanding -------------------------------------------------------------------------------------
-    def _outside_workspace_m(self, joints_deg: np.ndarray) -> float:
-        """How far (m) the tool centre point at these joints is outside the workspace box (0 inside)."""
-        lim = self.config.limits
-        xyz = self.controller.kinematics.forward_kinematics(joints_deg)[:3, 3] + self.controller.base  # world
-        below, above = np.asarray(lim.workspace_low) - xyz, xyz - np.asarray(lim.workspace_high)
-        return float(max(0.0, np.max(below), np.max(above)))
-
     @staticmethod
     def _ticks_toward(target_deg: np.ndarray, measured_deg: np.ndarray) -> np.ndarray:
         return ticks_toward(np.asarray(target_deg, dtype=float), np.asarray(measured_deg, dtype=float))
 
-    def _arm_ticks(self, target_deg: np.ndarray, measured_deg: np.ndarray) -> np.ndarray:
-        """Whole-tick arm goals toward ``target_deg`` whose tool centre point is in the workspace box as the
-        motors will execute them.
+    def _arm_ticks(self, target_deg: np.ndarray, measured_deg: np.ndarray, keep_in_box: bool = True) -> np.ndarray:
+        """Whole-tick arm goals toward ``target_deg``, rounded toward the measured ticks (so the joint limits
+        and the step bound still hold), with the tool kept in the workspace box as the motors will execute
+        them: the controller's WorkspaceGuard, the one rule widowx_sim obeys too, checks the quantised
+        goals (rounding can move the tool by about a millimetre, outside from the box's edge)."""
 
-        The controller's WorkspaceGuard keeps the float joints inside the box; rounding each joint to a
-        tick (toward the measured tick, so limits and step bound still hold) can move the tool by about a
-        millimetre, and from the box's edge that would be outside, step after step. So the quantised
-        goals are checked, and the step shortened if they are outside (or, from a pose already outside,
-        farther out than now)."""
-        outside_now: float | None = None
-        for frac in WORKSPACE_STEP_FRACTIONS:
-            ticks = self._ticks_toward(measured_deg + frac * (target_deg - measured_deg), measured_deg)
-            if frac == 0.0:
-                return ticks
-            outside = self._outside_workspace_m(tick_to_joint_deg(ticks))
-            if outside == 0.0:
-                return ticks
-            if outside_now is None:
-                outside_now = self._outside_workspace_m(measured_deg)
-            if outside <= outside_now:
-                return ticks
-            logger.debug(f"{self}: step x{frac} leaves the workspace by {outside * 1e3:.1f} mm, shortening it")
-        raise AssertionError("unreachable: the last fraction is 0")
+        def quantise(joints_deg: np.ndarray) -> np.ndarray:
+            return tick_to_joint_deg(self._ticks_toward(joints_deg, measured_deg).astype(float))
+
+        goal = quantise(target_deg)
+        if keep_in_box:
+            goal = self.controller.workspace.guard(np.asarray(target_deg, dtype=float), measured_deg, quantise)
+        return np.round(joint_deg_to_tick(goal)).astype(int)
 
     def _write_goals(self, ticks: dict[str, int]) -> None:
         goals = {m: goal_bus_deg(int(t), self.bus.calibration[m]) for m, t in ticks.items()}
-        self.bus.sync_write("Goal_Position", goals)
+        self.bus.sync_write("Goal_Position", goals, num_retry=self.config.bus_retries)
+        self.parked = False
 
     def _hold_action(self) -> RobotAction:
         return dict.fromkeys(ROBOT_ACTION_NAMES, 0.0)  # no motion, the gripper latch as it is
@@ -372,12 +457,13 @@ class WidowX(Robot):
     def send_action(self, action: RobotAction) -> RobotAction:
         """One bounded step of the end-effector action from the measured joints.
 
-        Returns the action as executed (each value clipped to [-1, 1]). A refused action (not 7 finite
-        numbers) writes nothing: the arm holds still, one warning line is logged (the first, then every
-        100th) and the hold action (all zeros) is returned."""
+        Returns the action executed: the tool motion of the goals actually sent, after the workspace box,
+        the joint limits and the step bound shortened it, in the action's units (what lerobot-record logs).
+        A refused action (not 7 finite numbers) writes nothing: the arm holds still, one warning line is
+        logged (the first, then every 100th) and the hold action (all zeros) is returned."""
         self._require_calibration()
         try:
-            executed = parse_action(action)  # a malformed action is refused before the bus is touched
+            given = parse_action(action)  # a malformed action is refused before the bus is touched
             with self._bus_guard("reading the joints"):
                 pos = self._read_masters_deg()
             measured = np.array([pos[j] for j in ARM_JOINTS])
@@ -385,47 +471,87 @@ class WidowX(Robot):
         except ActionRefused as e:
             self._log_refusal(e)
             return self._hold_action()
-        ticks = dict(zip(ARM_JOINTS, self._arm_ticks(np.degrees(cmd.joints), measured), strict=True))
-        ticks[GRIPPER] = self._gripper_tick(cmd.finger)
+        arm = self._arm_ticks(np.degrees(cmd.joints), measured)
+        ticks = {**dict(zip(ARM_JOINTS, arm, strict=True)), GRIPPER: self._gripper_tick(cmd.finger)}
         with self._bus_guard("sending the goal positions"):
             self._write_goals(ticks)
+        goal = np.radians(tick_to_joint_deg(arm.astype(float)))
+        executed = self.controller.executed_action(np.radians(measured), goal, float(given[-1]))
         return dict(zip(ROBOT_ACTION_NAMES, executed.tolist(), strict=True))
 
     @check_if_not_connected
     def move_to_neutral(self) -> None:
-        """Neutral pose (``limits.neutral_tcp``, tool down) with the gripper open, in bounded steps.
-
-        Steps of at most ``limits.max_joint_step_deg`` from the measured joints at the control rate, then
-        ``settle_timeout_s`` for every joint to come within ``settle_tolerance_deg``. A joint that does not
-        arrive raises one line naming it; the torque stays on (the arm holds where it is). The path is a
-        joint-space line, not kept inside the workspace box: this is how the arm gets into it."""
+        """Neutral pose (``limits.neutral_tcp``, tool down, its IK checked) with the gripper open, in bounded
+        steps. From inside the workspace box the tool moves straight to neutral through the controller (so it
+        stays in the box: a straight joint-space line can swing it out), then the joints settle; from outside,
+        a joint-space line (this is how the arm gets in)."""
         self._require_calibration()
         target = np.degrees(self.controller.neutral_joints())
         self.controller.reset()  # the gripper latch opens, as the sim's reset does
-        open_tick = self._gripper_tick(self.config.limits.finger_open)
-        period = 1.0 / FPS
         with self._bus_guard("moving to neutral"):
+            measured = self._read_arm_deg()
+            for _ in range(NEUTRAL_APPROACH_STEPS):
+                if self.controller.workspace.outside_m(measured) > 0 or self._arrived(target, measured, 0.5):
+                    break
+                action = self.controller.action_toward(np.radians(target), np.radians(measured))
+                if np.abs(action[:6]).max() < 0.01:
+                    break
+                cmd = self.controller.command(action, np.radians(measured))
+                ticks = self._arm_ticks(np.degrees(cmd.joints), measured)
+                self._write_goals({**dict(zip(ARM_JOINTS, ticks, strict=True)), GRIPPER: self._open_tick()})
+                time.sleep(1.0 / FPS)
+                measured = self._read_arm_deg()
+        self._move_joints(target, "neutral", keep_in_box=True)
+
+    def _open_tick(self) -> int:
+        return self._gripper_tick(self.config.limits.finger_open)
+
+    @check_if_not_connected
+    def park(self) -> None:
+        """The parking pose (``park_joints_deg``, Interbotix's sleep pose: the arm folded onto its rest),
+        via neutral, in bounded steps. From there the torque can go off without the arm falling."""
+        self._require_calibration()
+        target = np.asarray(self.config.park_joints_deg, dtype=float)
+        if not self._arrived(target, self._guarded_read("reading the joints")):
+            self.move_to_neutral()
+            self._move_joints(target, "the parking pose", keep_in_box=False)
+        self.parked = True
+
+    def _guarded_read(self, doing: str) -> np.ndarray:
+        with self._bus_guard(doing):
+            return self._read_arm_deg()
+
+    def _move_joints(self, target: np.ndarray, name: str, keep_in_box: bool) -> None:
+        """Steps of at most ``limits.max_joint_step_deg`` from the measured joints at the control rate, then
+        ``settle_timeout_s`` for every joint to come within ``settle_tolerance_deg``, the gripper open. A
+        joint that does not arrive raises one line naming it; the torque stays on (the arm holds where it
+        is). ``keep_in_box``: a step from inside the workspace box stays inside it."""
+        open_tick = self._open_tick()
+        period = 1.0 / FPS
+        with self._bus_guard(f"moving to {name}"):
             measured = goal = self._read_arm_deg()
             n_steps = math.ceil(float(np.max(np.abs(target - measured))) / self.config.limits.max_joint_step_deg)
             deadline = time.monotonic() + n_steps * period + self.config.settle_timeout_s
             while not self._arrived(target, measured) and time.monotonic() < deadline:
                 step = np.degrees(self.controller.step_toward(np.radians(target), np.radians(measured)))
-                ticks = self._ticks_toward(step, measured)
+                inside = keep_in_box and self.controller.workspace.outside_m(measured) == 0.0
+                ticks = self._arm_ticks(step, measured, keep_in_box=inside)
                 self._write_goals({**dict(zip(ARM_JOINTS, ticks, strict=True)), GRIPPER: open_tick})
-                goal = tick_to_joint_deg(ticks)
+                goal = tick_to_joint_deg(ticks.astype(float))
                 time.sleep(period)
                 measured = self._read_arm_deg()
         if not self._arrived(target, measured):
-            raise ArielError(self._not_arrived_message(target, measured, goal))
+            raise ArielError(self._not_arrived_message(target, measured, goal, name))
 
     def _read_arm_deg(self) -> np.ndarray:
         pos = self._read_masters_deg()
         return np.array([pos[j] for j in ARM_JOINTS])
 
-    def _arrived(self, target_deg: np.ndarray, measured_deg: np.ndarray) -> bool:
-        return bool(np.all(np.abs(target_deg - measured_deg) <= self.config.settle_tolerance_deg))
+    def _arrived(self, target_deg: np.ndarray, measured_deg: np.ndarray, fraction: float = 1.0) -> bool:
+        return bool(np.all(np.abs(target_deg - measured_deg) <= fraction * self.config.settle_tolerance_deg))
 
-    def _not_arrived_message(self, target_deg: np.ndarray, measured_deg: np.ndarray, goal_deg: np.ndarray) -> str:
+    def _not_arrived_message(self, target_deg: np.ndarray, measured_deg: np.ndarray, goal_deg: np.ndarray,
+                             name: str = "neutral") -> str:
         """The joints short of neutral, those that did not follow their last goal (stuck, blocked) first."""
         tol = self.config.settle_tolerance_deg
         late = []
@@ -433,8 +559,8 @@ class WidowX(Robot):
             if abs(t - m) > tol:
                 stuck = abs(g - m) > tol
                 note = f", its goal {g:.1f}: it does not follow" if stuck else ""
-                late.append((not stuck, f"{j} at {m:.1f} deg (neutral {t:.1f}{note})"))
+                late.append((not stuck, f"{j} at {m:.1f} deg ({name.removeprefix('the ')} {t:.1f}{note})"))
         return (
-            f"{self}: the arm did not reach neutral within {self.config.settle_timeout_s} s of settling "
+            f"{self}: the arm did not reach {name} within {self.config.settle_timeout_s} s of settling "
             f"(tolerance {tol} deg): {', '.join(text for _, text in sorted(late))}; torque stays on"
         )

@@ -73,6 +73,8 @@ class WidowXSim(Robot):
         self.controller = ArmController(config.limits)
         self.env: WidowXPickPlaceEnv | None = None
         self.auto_resets = 0
+        self.parked = False
+        self.fault: str | None = None  # never set in sim: the simulator's "bus" cannot fail
         # What the robot did since connect(), for tests and logs (the disconnect line reports them)
         self.actions_sent = 0
         self.actions_refused = 0
@@ -173,23 +175,27 @@ class WidowXSim(Robot):
     def send_action(self, action: dict[str, Any]) -> dict[str, float]:
         """One control step (1/FPS of simulated time); returns the action executed.
 
-        The executed action is the given one clipped to [-1, 1] (the workspace box, the joint limits and the
-        joint step bound the joint targets further), or ``HOLD_ACTION`` for a refused one."""
+        The executed action is the tool motion of the joint targets actually commanded, after the workspace
+        box, the joint limits and the joint step bound shortened the step (as ``widowx`` returns it, so what
+        lerobot-record logs is what the arm did), or ``HOLD_ACTION`` for a refused one."""
         env = self._env()
         arm, sim = env.scene.robot, env.scene.sim
         substeps = sim.physics.substeps_per_action
         tcp_before, _ = arm.tcp_pose()
         self.actions_sent += 1
         try:
-            executed = dict(zip(ROBOT_ACTION_NAMES, parse_action(action).tolist(), strict=True))
+            given = parse_action(action)
             # The controller's latched gripper state follows the measured one: the arm may have been reset
             # behind its back (env.reset_arm()), which opens the gripper.
             self.controller.gripper.is_open = bool(arm.gripper_open)
-            cmd = self.controller.command(action, arm.joint_positions())
+            measured = arm.joint_positions()
+            cmd = self.controller.command(action, measured)
         except ActionRefused as e:
             self._refuse(e, action)
             executed = dict(HOLD_ACTION)
         else:
+            step = self.controller.executed_action(measured, cmd.joints, float(given[-1]))
+            executed = dict(zip(ROBOT_ACTION_NAMES, step.tolist(), strict=True))
             arm._command_arm(cmd.joints)
             if cmd.gripper_open != arm.gripper_open:  # as WidowX250.apply_action: a grasp completes in one step
                 arm.gripper_open = cmd.gripper_open
@@ -276,3 +282,17 @@ class WidowXSim(Robot):
         self._env().reset_arm()
         self.controller.reset()
         self._success_s = 0.0
+        self.parked = False
+
+    # ---- failing safe, as ``widowx`` (a simulated arm cannot fall, so these only keep the interface) ------
+    def park(self) -> None:
+        """The parking pose of the sim is neutral: nothing falls when its motors stop."""
+        self.move_to_neutral()
+        self.parked = True
+
+    def park_and_release(self) -> bool:
+        self.park()
+        return True
+
+    def emergency_stop(self, why: str = "emergency stop") -> None:
+        logger.warning(f"{self}: {why}: emergency stop")
