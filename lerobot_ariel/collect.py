@@ -40,8 +40,6 @@ from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .task_table import write_task_table
 from .tasks import TaskError, TaskRegistry, load_registry
 
-_PARTIAL = PARTIAL  # a trajectory file still being written
-
 
 @dataclass
 class CollectionConfig:
@@ -129,7 +127,7 @@ class PairLog:
     def __init__(self, directory: Path):
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
-        for partial in self.dir.glob("*" + _PARTIAL):
+        for partial in self.dir.glob("*" + PARTIAL):
             partial.unlink()
         self.records: list[dict] = []  # task, segment, success of each trajectory on disk, in order
         for i, path in enumerate(sorted(self.dir.glob("*.npz"))):

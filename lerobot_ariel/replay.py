@@ -53,6 +53,7 @@ class TransitionStore:
     @property
     def nbytes(self) -> int:
         arrays = [*self.images.values(), *self.numeric.values(), self.reward, self.done, self.task_index, self.has_next]
+        arrays += [*(self.last_next or {}).values(), *([self.last_row] if self.last_row is not None else [])]
         return int(sum(a.nbytes for a in arrays))
 
     def task_indices(self, task: str | int) -> np.ndarray:

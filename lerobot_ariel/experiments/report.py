@@ -39,8 +39,8 @@ def binomial_se(rates: list[float], episodes: int | None) -> float:
 
 def fmt_b(values: list[float], episodes: int | None, digits: int = 2) -> str:
     """``fmt`` with the binomial standard error beside the one over seeds."""
-    b = binomial_se(values, episodes)
-    return fmt(values, digits) + (f" (± {b:.{digits}f})" if np.isfinite(b) and fmt(values, digits) != "-" else "")
+    b, text = binomial_se(values, episodes), fmt(values, digits)
+    return text + (f" (± {b:.{digits}f})" if np.isfinite(b) and text != "-" else "")
 
 
 def load_run(root: Path, job: Job) -> dict | None:

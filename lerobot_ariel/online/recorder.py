@@ -26,7 +26,6 @@ from ..task_table import TASK_TABLE_FILE
 
 DIRECTION = "direction"  # 0 forward, 1 backward
 EXTERNAL_RESET = "external_reset"  # the trajectory started right after an external reset
-_PARTIAL = PARTIAL  # suffix of a pending trajectory still being written
 
 
 def online_features(obs_keys: list[str], image_size: int, z_dim: int) -> dict:
@@ -67,7 +66,7 @@ class TrajectoryRecorder:
         """Finish or undo an append cut short, and drop what a kill left half-written or already committed."""
         _recover_legacy_backup(self.root)
         self.txn.recover()
-        for partial in self.pending_dir.glob("*" + _PARTIAL):  # killed mid-write: that trajectory was in flight
+        for partial in self.pending_dir.glob("*" + PARTIAL):  # killed mid-write: that trajectory was in flight
             partial.unlink()
         committed = self.num_episodes
         for path in self.pending():  # killed after a commit, before its pending files were removed
@@ -75,7 +74,7 @@ class TrajectoryRecorder:
                 path.unlink()
 
     def pending(self) -> list[Path]:
-        return sorted(self.pending_dir.glob("*.npz"))  # a partial write ends in _PARTIAL, never in .npz
+        return sorted(self.pending_dir.glob("*.npz"))  # a partial write ends in PARTIAL, never in .npz
 
     @property
     def num_episodes(self) -> int:
