@@ -283,7 +283,9 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
 
     exp = load_experiment("online_updates")
     exp.targets, exp.seeds = ["cube_on_plate"], [0, 1]
+    assert {i["with"] for i in exp.ingredients} <= set(exp.methods)  # the file's ingredients name its methods
     exp.methods = {k: exp.methods[k] for k in ("cem_alone", "td_sampled")}
+    exp.ingredients = [{"adds": "the updates", "with": "td_sampled", "without": "cem_alone"}]
     planner = Planner(tmp_path, load_scale("cpu"), "cpu")
     jobs = planner.plan(exp)
     final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_sampled", 0): 0.7, ("td_sampled", 1): 0.9}
@@ -316,6 +318,8 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     # TD minus CEM alone: 0.2 and 0.3 -> 0.25 ± 0.05; binomial sqrt(.21/50 + .25/50 + .09/50 + .24/50) / 2 = 0.0628
     # TD minus the best prior skill: 0.15 and 0.25 -> 0.20 ± 0.05; sqrt(.21+.2475+.09+.2275)/50 / 2 = 0.0626
     td, cem = "ARIEL: TD advantage, sampled actions", "CEM alone, sampled actions"
+    # the ingredient table pairs the two methods the same way
+    assert (f"| the updates | {td} | {cem} | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), n=2 |") in text
     row = next(line for line in text.splitlines() if line.startswith(f"| {td} | {cem} |"))
     assert row == (f"| {td} | {cem} | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
                    "n=2 | 0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row

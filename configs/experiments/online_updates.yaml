@@ -18,6 +18,14 @@ protocol: long_online
 # the best prior skill in hindsight, per target and seed: the prior policy with each prior task vector held fixed
 # on the same evaluation layouts (lerobot_ariel/experiments/prior_skills.py)
 best_prior_skill: true
+# What one setting adds, from two methods that differ in it only (the report pairs them by seed)
+ingredients:
+  - {adds: "the TD advantage, mean actions", with: td_mean, without: q_mean}
+  - {adds: "the TD advantage, sampled actions", with: td_sampled, without: q_sampled}
+  - {adds: "mean actions, Q advantage", with: q_mean, without: q_sampled}
+  - {adds: "mean actions, TD advantage", with: td_mean, without: td_sampled}
+  - {adds: "the stabilisers (actor anchor, actor EMA), Q advantage and sampled actions", with: q_sampled,
+     without: paper}
 methods:
   # Every method names the settings it compares (an unset one is the preset's, and the default preset changed on
   # 2026-12-20 to the TD advantage with mean actions, td_mean below): a run's folder hash holds what the preset

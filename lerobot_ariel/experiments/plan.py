@@ -66,6 +66,9 @@ class ExperimentSpec:
     # also run the prior policy with each prior task vector held fixed, per target and seed, on the protocol's
     # evaluation layouts: the report's "best prior skill in hindsight" row (prior_skills.py)
     best_prior_skill: bool = False
+    # what one setting adds: {adds: "the TD advantage", with: <method>, without: <method>}, two methods that
+    # differ in that setting only; the report pairs their runs by seed
+    ingredients: list[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -155,6 +158,13 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
         raise ExperimentError(f"{where}: best_prior_skill is for online experiments (kind online or backward)")
     if kind == "generalization" and not objects:
         raise ExperimentError(f"{where}: a generalization experiment lists the objects to swap in (objects: [...])")
+    ingredients = list(data.get("ingredients") or [])
+    for item in ingredients:
+        if not isinstance(item, dict) or set(item) != {"adds", "with", "without"}:
+            raise ExperimentError(f"{where}: an ingredient is {{adds: <what>, with: <method>, without: <method>}}")
+        for m in (item["with"], item["without"]):
+            if m not in methods:
+                raise ExperimentError(f"{where}: ingredient {item['adds']!r}: {m!r} is not a method of it")
     return ExperimentSpec(
         data["name"],
         data.get("title", data["name"]),
@@ -167,6 +177,7 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
         str(path),
         data.get("protocol", ""),
         bool(data.get("best_prior_skill", False)),
+        ingredients,
     )
 
 

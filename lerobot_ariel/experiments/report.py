@@ -124,6 +124,7 @@ def write_report(exp: ExperimentSpec, jobs: list[Job], root: Path, scale: str) -
         skills = _prior_skills_by(jobs, root)
         lines += _online_table(exp, runs, skills)
         lines += _differences(exp, runs, skills)
+        lines += _ingredients(exp, runs)
         lines += _causes(exp, runs)
     plots = plot_experiment(exp, runs, out)
     lines += ["", *[f"![{p.stem}]({p.name})" for p in plots]]
@@ -254,25 +255,49 @@ def _differences(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
         "|---|---|" + "---:|" * (len(refs) * (len(exp.targets) + 1)),
     ]
     for m in others:
-        cells = []
-        for ref in refs.values():
-            for t in [*exp.targets, "all"]:
-                diffs, var = [], []
-                for tt in exp.targets if t == "all" else [t]:
-                    for seed, r in runs.get((m.name, tt), {}).items():
-                        mine, theirs = _final(r, key) if r["done"] else None, ref(m, tt, seed)
-                        if mine is None or theirs is None:
-                            continue
-                        n = r["episodes"]
-                        diffs.append(mine - theirs)
-                        var.append((mine * (1 - mine) + theirs * (1 - theirs)) / n if n else np.nan)
-                if not diffs:
-                    cells.append("-")
-                    continue
-                b = float(np.sqrt(np.nansum(var)) / len(diffs))
-                cells.append(f"{fmt(diffs)} (± {b:.2f}), n={len(diffs)}")
+        cells = [_paired(exp, runs, m.name, lambda t, s, m=m, ref=ref: ref(m, t, s), key, t)
+                 for ref in refs.values() for t in [*exp.targets, "all"]]  # fmt: skip
         base = exp.methods[baseline(m)].label if baseline(m) else "-"
         lines.append(f"| {m.label} | {base} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _paired(exp: ExperimentSpec, runs: dict, method: str, reference, key: str, target: str) -> str:
+    """``method``'s success at the end minus ``reference(target, seed)``, paired by seed, on one target or "all":
+    the mean ± its standard error over the pairs, the binomial standard error in brackets, the pair count."""
+    diffs, var = [], []
+    for t in exp.targets if target == "all" else [target]:
+        for seed, r in runs.get((method, t), {}).items():
+            mine, theirs = _final(r, key) if r["done"] else None, reference(t, seed)
+            if mine is None or theirs is None:
+                continue
+            n = r["episodes"]
+            diffs.append(mine - theirs)
+            var.append((mine * (1 - mine) + theirs * (1 - theirs)) / n if n else np.nan)
+    if not diffs:
+        return "-"
+    return f"{fmt(diffs)} (± {float(np.sqrt(np.nansum(var)) / len(diffs)):.2f}), n={len(diffs)}"
+
+
+def _ingredients(exp: ExperimentSpec, runs: dict) -> list[str]:
+    """What each listed setting adds at the end: the run with it minus the run without it, paired by seed."""
+    if not exp.ingredients:
+        return []
+    key = "backward_success" if exp.kind == "backward" else "forward_success"
+    lines = [
+        "",
+        "What each setting adds at the end, paired by seed: the method with it minus the method without it (they "
+        "differ in that setting only):",
+        "",
+        "| setting | with | without | " + " | ".join([*exp.targets, "all"]) + " |",
+        "|---|---|---|" + "---:|" * (len(exp.targets) + 1),
+    ]
+    for item in exp.ingredients:
+        without = item["without"]
+        cells = [_paired(exp, runs, item["with"], lambda t, s, w=without: _final_of(runs, w, t, s, key), key, t)
+                 for t in [*exp.targets, "all"]]  # fmt: skip
+        lines.append(f"| {item['adds']} | {exp.methods[item['with']].label} | {exp.methods[without].label} | "
+                     + " | ".join(cells) + " |")  # fmt: skip
     return lines
 
 
