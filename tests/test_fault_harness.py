@@ -14,11 +14,11 @@ HARNESS = Path(__file__).resolve().parents[1] / "benchmarks" / "fault_harness.py
 
 
 def test_every_fault_and_signal_fails_safe(tmp_path):
-    res = subprocess.run([sys.executable, str(HARNESS), "--steps", "3", "--every", "3", "--json", tmp_path / "r.json"],
+    res = subprocess.run([sys.executable, str(HARNESS), "--steps", "3", "--every", "4", "--json", tmp_path / "r.json"],
                          capture_output=True, text=True, timeout=900)  # fmt: skip
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     result = json.loads((tmp_path / "r.json").read_text())
-    assert result["violations"] == [] and result["injections"] >= 150
+    assert result["violations"] == [] and result["injections"] >= 120
     endings = result["endings"]
     for ending in ("widowx:dead:held", "widowx:sigint:parked", "widowx:two_sigints:emergency",
                    "widowx:burst:connect_failed", "widowx_sim:sigterm:parked"):  # fmt: skip

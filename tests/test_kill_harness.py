@@ -33,7 +33,7 @@ def test_random_sigkills_of_ariel_collect_give_the_uninterrupted_dataset(tmp_pat
     assert result["kills"] == 3 and result["lost_events"] == 0 and result["problems"] == []
 
 
-@pytest.mark.slow  # 6 min on 2 cores; the default run has one Ctrl-C and one SIGTERM each (test_robot_finetune.py)
+@pytest.mark.slow  # 6 min on 2 cores; the default run stops one run with SIGTERM (test_robot_finetune.py)
 def test_random_ctrl_c_and_sigterm_of_ariel_finetune_on_widowx_sim_lose_nothing(offline_images, tmp_path):
     """A person's Ctrl-C and a supervisor's SIGTERM at random instants (start-up included) on the robot path: each
     attempt stops on its own (the arm parks), the same command resumes it, and nothing finished is lost."""

@@ -154,11 +154,12 @@ def test_ariel_finetune_on_widowx_sim_is_killed_and_resumes_with_nothing_lost(of
     assert any(m.get("kind") == "eval" or "forward_success" in m for m in metrics)
 
 
-@pytest.mark.parametrize("signals", [("SIGINT",), ("SIGTERM",)])
+@pytest.mark.parametrize("signals", [("SIGTERM",)])
 def test_ctrl_c_or_sigterm_on_widowx_sim_parks_and_the_run_resumes(offline_images, tmp_path, signals):
     """The signal waits for the step's end, the arm parks, the run says so in one line (exit 130) and goes on
-    with --resume=true, nothing finished lost (a second Ctrl-C, the emergency stop, is test_widowx_robot's;
-    random instants are kill_harness.py --signal's)."""
+    with --resume=true, nothing finished lost. SIGTERM here (a supervisor's); SIGINT takes the same path
+    (GracefulStop handles both), in process in test_widowx_robot.py with the emergency stop, and at random
+    instants in kill_harness.py --signal."""
     import signal
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
