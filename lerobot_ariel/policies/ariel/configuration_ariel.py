@@ -110,8 +110,9 @@ class ARIELConfig(PreTrainedConfig):
     init_log_std_param: float = 0.0  # log_std = -6 + 6 sigmoid(theta): std ~ 0.05 at 0
     grad_clip_norm: float = 0.0  # the original does not clip; lerobot-train's joint norm couples actor and critics
 
-    # s' from LeRobot's delta indices ("delta") or from observation.next_* columns ("columns", state-only data:
-    # one row per sample, ~8x faster loading on CPU, README "The ariel policy")
+    # s' from LeRobot's delta indices ("delta") or from observation.next_* columns ("columns": data written with
+    # them, ariel-collect --next_observations=true, images included; one row per sample, no second decode,
+    # README "The ariel policy", benchmarks/train_loader.py)
     next_observations: str = "delta"
 
     # Action selection: the mean by default (evaluation); sampling for exploration.
