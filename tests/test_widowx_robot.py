@@ -737,3 +737,50 @@ def test_ariel_park_on_the_sim_and_a_robot_it_cannot_park():
     assert res.returncode == 0 and res.stdout.strip() == "ariel-park: widowx_sim parked", res.stderr[-2000:]
     res = run_cli("ariel-park", "--robot.type=so100_follower", "--robot.port=/dev/null")
     assert_one_line_error(res, "ariel-park", "--robot.type must be widowx or widowx_sim")
+
+
+def test_a_bus_failure_mid_run_holds_the_arm_keeps_the_trials_and_the_run_resumes(offline_images, servos, robot,
+                                                                                  monkeypatch, tmp_path):  # fmt: skip
+    """ariel-finetune on the arm (a person's labels): the bus dies in trial 3; the error is one line, the arm holds
+    with torque on, the trials before it are on disk, and once the bus works again the run resumes from them."""
+    from lerobot_ariel.online.config import FinetuneConfig
+    from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.online.recorder import TrajectoryRecorder
+
+    prior, policy_dir = offline_images
+    robot_id = robot.id
+    robot.disconnect()  # the run connects its own; the fixture's calibration file stays
+    monkeypatch.setattr("builtins.input", lambda *a: "n")  # the person: no success, scene set up
+
+    def config(resume=False):
+        cfg = FinetuneConfig.build(policy_dir, "duck_in_box", tmp_path / "ft", prior_root=prior, total_trials=5,
+                                   trajectory_length=4, warmup_trajectories=10, eval_episodes=0, resume=resume,
+                                   dataset_flush_every=1, external_reset_every=3)  # fmt: skip
+        cfg.robot = WidowXConfig(port="/dev/null-fake", id=robot_id, settle_timeout_s=0.5)
+        return cfg
+
+    ft = Finetuner(config())
+    servos.log.clear()
+    servos.torque_drops.clear()
+    servos.packet_hook = lambda k: ft.state.trial >= 2  # dead from the third trial on
+    with pytest.raises(WidowXBusError, match="holds its last goal with torque on") as err:
+        try:
+            ft.run(progress=False)
+        finally:
+            ft.close()
+    assert "\n" not in str(err.value)
+    assert all(servos.get(IDS[j], "Torque_Enable") == 1 for j in ARM_JOINTS) and not servos.torque_drops, "held"
+    done = ft.state.trial
+    assert 1 <= done < 5
+    kept = list(TrajectoryRecorder(tmp_path / "ft" / "online_data", "local/x", {}, {}).trajectories(
+        ["observation.state"]))  # fmt: skip
+    assert len(kept) == done
+    servos.packet_hook = None  # the cable is back
+    resumed = Finetuner(config(resume=True))
+    try:
+        resumed.run(progress=False)
+    finally:
+        resumed.close()
+    assert resumed.state.trial == 5
+    assert np.abs(servos.arm_deg() - np.asarray(WidowXConfig(port="x").park_joints_deg)).max() <= 2.0
+    assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values()), "parked, then released"

@@ -45,11 +45,15 @@ class RewardSource:
         return any(r > 0 for r in rewards)
 
 
+def _ask_person(question: str) -> str:
+    return input(question)  # looked up when asked, not when the module was imported
+
+
 class HumanSuccessLabel(RewardSource):
     """A person answers 'did it succeed?' at the end of each trial (the paper's real-robot rewards)."""
 
-    def __init__(self, ask: Callable[[str], str] = input):
-        self.ask = ask
+    def __init__(self, ask: Callable[[str], str] | None = None):
+        self.ask = ask or _ask_person
 
     def trial_success(self, rewards: list[float], task: str) -> bool:
         while True:
@@ -170,13 +174,13 @@ class RobotTrialEnv(TrialEnv):
         backward_task: str,
         descriptions: dict[str, str],
         reward: RewardSource,
-        prompt: Callable[[str], str] = input,
+        prompt: Callable[[str], str] | None = None,
     ):
         self.robot = robot
         self.forward_task, self.backward_task = forward_task, backward_task
         self.descriptions = descriptions
         self.reward = reward
-        self.prompt = prompt
+        self.prompt = prompt or _ask_person
         self.in_sim = callable(getattr(robot, "external_reset", None))
 
     def _observe(self) -> dict[str, Any]:
