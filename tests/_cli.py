@@ -14,6 +14,38 @@ def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None,
     return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=timeout, input=stdin, env=env)
 
 
+def run_cli_group(name: str, *args, env: dict | None = None, timeout: int = 900) -> subprocess.CompletedProcess:
+    """``run_cli`` for a launcher that starts processes of its own (accelerate launch, torchrun): it runs in a
+    session of its own, and on a timeout its whole process group is killed, so no rank outlives the test."""
+    import signal
+
+    exe = str(Path(sys.executable).with_name(name))
+    proc = subprocess.Popen([exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env, start_new_session=True)  # fmt: skip
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        raise AssertionError(f"{name} ran past {timeout} s; its process group was killed:\n{err[-3000:]}") from None
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # a rank left behind by a launcher that exited
+        except ProcessLookupError:
+            pass
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def free_port() -> int:
+    """A TCP port free now, for a rendezvous that must know it in advance (port 0 leaves each rank to learn the
+    one the launcher picked)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 # Modules a warm process has imported before it forks: `import lerobot_ariel` alone (torch, LeRobot's configs)
 # is ~8 s of a 2-core machine's time, paid again by every cold command.
 _WARM_MODULES = [

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import torch
 import torch.multiprocessing as mp
-from _cli import collect_tiny, run_cli
+from _cli import collect_tiny, free_port, run_cli, run_cli_group
 from _ddp import STATE, grad_worker, mean_action, shard, tiny_batch, tiny_policy
 from safetensors.torch import load_file
 
@@ -27,8 +27,10 @@ from lerobot_ariel.policies.ariel.networks import GaussianActor
 STEPS, SAVE = 40, 39  # checkpoints after steps 39 and 40: the last step's Polyak update, seen from outside
 TESTS = Path(__file__).parent
 RECIPE = TESTS.parent / "configs" / "recipes" / "offline_state_cpu.json"
-ACCELERATE = ["--multi_gpu", "--num_processes=2", "--num_machines=1", "--mixed_precision=no", "--dynamo_backend=no",
-              "--main_process_port=0"]  # fmt: skip
+# The rendezvous port is chosen here (free_port), not left to torchrun (port 0). A rank hung once past the test's
+# timeout (issue 27); it did not happen again here, so its cause is not known: a fixed port takes torchrun's
+# port-0 handling out of the picture, and run_cli_group kills the whole process group if it ever hangs again.
+ACCELERATE = ["--multi_gpu", "--num_processes=2", "--num_machines=1", "--mixed_precision=no", "--dynamo_backend=no"]
 # torch's DDP reducer says this once per process (C++, not a Python warning) because lerobot-train asks for
 # find_unused_parameters=True for every policy: noise we cannot turn off, and torch's word that it found no
 # parameter of ours without a gradient.
@@ -140,8 +142,9 @@ def test_accelerate_launch_two_processes_trains_like_one(prior, tmp_path):
     single = run_cli("lerobot-train", *_flags(prior, tmp_path / "single", 32), env=env, timeout=300)
     probe = tmp_path / "probe"
     probe.mkdir()
-    ddp = run_cli("accelerate", "launch", *ACCELERATE, TESTS / "_ddp.py", *_flags(prior, tmp_path / "ddp", 16),
-                  env={**env, "ARIEL_DDP_PROBE": str(probe)}, timeout=300)  # fmt: skip
+    ddp = run_cli_group("accelerate", "launch", *ACCELERATE, f"--main_process_port={free_port()}", TESTS / "_ddp.py",
+                        *_flags(prior, tmp_path / "ddp", 16), env={**env, "ARIEL_DDP_PROBE": str(probe)},
+                        timeout=300)  # fmt: skip
     for res in (single, ddp):
         assert res.returncode == 0, res.stderr[-3000:]
         assert _noise(res) == [], _noise(res)[:10]

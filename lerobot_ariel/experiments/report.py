@@ -281,7 +281,8 @@ def _paired(exp: ExperimentSpec, runs: dict, method: str, reference, key: str, t
 
 def _ingredients(exp: ExperimentSpec, runs: dict) -> list[str]:
     """What each listed setting adds at the end: the run with it minus the run without it, paired by seed."""
-    if not exp.ingredients:
+    items = [i for i in exp.ingredients if i["with"] in exp.methods and i["without"] in exp.methods]  # --methods
+    if not items:
         return []
     key = "backward_success" if exp.kind == "backward" else "forward_success"
     lines = [
@@ -292,7 +293,7 @@ def _ingredients(exp: ExperimentSpec, runs: dict) -> list[str]:
         "| setting | with | without | " + " | ".join([*exp.targets, "all"]) + " |",
         "|---|---|---|" + "---:|" * (len(exp.targets) + 1),
     ]
-    for item in exp.ingredients:
+    for item in items:
         without = item["without"]
         cells = [_paired(exp, runs, item["with"], lambda t, s, w=without: _final_of(runs, w, t, s, key), key, t)
                  for t in [*exp.targets, "all"]]  # fmt: skip
@@ -357,7 +358,8 @@ def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
     key = "backward_success" if exp.kind == "backward" else "forward_success"
     paths = []
     for x_key, xlabel in (("trial", "online trials"), ("interventions", "external resets (scheduled + unscheduled)")):
-        fig, axes = plt.subplots(1, len(exp.targets), figsize=(5 * len(exp.targets), 3.6), squeeze=False)
+        height = 3.6 + 0.25 * len(exp.methods)
+        fig, axes = plt.subplots(1, len(exp.targets), figsize=(5 * len(exp.targets), height), squeeze=False)
         for ax, t in zip(axes[0], exp.targets, strict=True):
             for m in exp.methods.values():
                 rs = [r for r in runs.get((m.name, t), {}).values() if r["evals"]]
@@ -372,12 +374,15 @@ def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
                 ax.fill_between(x, y - se, y + se, alpha=0.2)
             ax.set(title=t, xlabel=xlabel, ylabel=key.replace("_", " "), ylim=(-0.05, 1.05))
             ax.grid(alpha=0.3)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=8)
-            else:  # the sweep has not evaluated this target yet (a report of a partial sweep)
+            if not ax.get_legend_handles_labels()[0]:  # the sweep has not evaluated this target yet
                 ax.text(0.5, 0.5, "no evaluation yet", ha="center", va="center", transform=ax.transAxes)
+        # one legend for all targets, below them: long method labels would cover the curves inside an axis
+        labels = {lab: h for ax in axes[0] for h, lab in zip(*ax.get_legend_handles_labels(), strict=True)}
+        rows = -(-len(labels) // 2) if labels else 0
+        if labels:
+            fig.legend(labels.values(), labels.keys(), loc="lower center", ncol=2, fontsize=8, frameon=False)
         fig.suptitle(exp.title)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.06 * rows, 1, 1))
         path = out / f"{exp.name}_{'trials' if x_key == 'trial' else 'interventions'}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
