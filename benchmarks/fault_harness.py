@@ -86,9 +86,9 @@ class Episode:
     def run(self, signals_at: dict[int, list[int]] | None = None) -> str:
         """The episode; its ending: completed, held (bus failure), parked (a signal), emergency."""
         from lerobot_ariel.errors import ArielError
-        from lerobot_ariel.online.graceful_stop import EmergencyStop, GracefulStop, StopRequested
-        from lerobot_ariel.online.trial_env import HumanSuccessLabel, RobotTrialEnv
+        from lerobot_ariel.graceful_stop import EmergencyStop, GracefulStop, StopRequested
         from lerobot_ariel.practice import rollout
+        from lerobot_ariel.trial_envs import HumanSuccessLabel, RobotTrialEnv
 
         if signals_at:
             previous = self.servos.packet_hook
@@ -220,10 +220,10 @@ def run_widowx(args) -> tuple[Counter, list[str], int]:
 
 def run_widowx_sim(args) -> tuple[Counter, list[str], int]:
     """The same signals at every step of the same episode on widowx_sim (it has no bus to fail)."""
-    from lerobot_ariel.online.graceful_stop import EmergencyStop, GracefulStop, StopRequested
-    from lerobot_ariel.online.trial_env import RobotTrialEnv, SimSuccess
+    from lerobot_ariel.graceful_stop import EmergencyStop, GracefulStop, StopRequested
     from lerobot_ariel.practice import rollout
     from lerobot_ariel.robots.widowx_sim import WidowXSim, WidowXSimConfig
+    from lerobot_ariel.trial_envs import RobotTrialEnv, SimSuccess
 
     endings, problems, count = Counter(), [], 0
     robot = WidowXSim(WidowXSimConfig(task="duck_in_box", reset_after_success_s=0.0, reset_when_unreachable=False))

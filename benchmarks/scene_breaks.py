@@ -45,7 +45,7 @@ VARIANTS = {
 def run_variant(name: str, args) -> dict:
     from lerobot_ariel.online.config import FinetuneConfig
     from lerobot_ariel.online.finetune import Finetuner
-    from lerobot_ariel.practice import SimTrialEnv
+    from lerobot_ariel.trial_envs import SimTrialEnv
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = FinetuneConfig.build(

@@ -54,10 +54,10 @@ trap 'kill "$cem_pid" 2>/dev/null || true' EXIT  # the main run failing must not
 online --output_dir="$OUT/finetune"
 wait "$cem_pid" || { tail -n 20 "$OUT/cem_alone.log"; exit 1; }
 echo "== the best prior skill: the offline policy with each prior task vector held fixed, in its own direction"
-.venv/bin/python experiments/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" --task "$TARGET" \
+.venv/bin/python benchmarks/learning/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" --task "$TARGET" \
   --episodes "$EPISODES" --vectors own --seed 0 --json "$OUT/prior_skills.json" > "$OUT/prior_skills.log" 2>&1 \
   || { tail -n 20 "$OUT/prior_skills.log"; exit 1; }
-.venv/bin/python experiments/compare_runs.py --run "$OUT/finetune" --cem_run "$OUT/finetune_cem_alone" \
+.venv/bin/python benchmarks/learning/compare_runs.py --run "$OUT/finetune" --cem_run "$OUT/finetune_cem_alone" \
   --prior_skills "$OUT/prior_skills.json"
 
 echo "done in $(( ($(date +%s) - start) / 60 )) min; plots: $OUT/finetune/success.png, $OUT/finetune/interventions.png"

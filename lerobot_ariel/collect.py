@@ -35,10 +35,11 @@ from .dataset_schema import (
     other_direction,
 )
 from .dataset_txn import PARTIAL, atomic_write_npz, atomic_write_text, fsync_dir, fsync_tree
-from .practice import ResetFreeRule, SimTrialEnv, rollout
+from .practice import ResetFreeRule, rollout
 from .scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from .task_table import write_task_table
 from .tasks import TaskError, TaskRegistry, load_registry
+from .trial_envs import SimTrialEnv
 
 
 @dataclass

@@ -5,7 +5,7 @@ ARIEL practises a forward task and its reverse (backward) task in one scene. Bef
 when the scene needs one (an object out of reach); otherwise only the arm goes back to neutral. The
 direction switches only when a trial succeeds (``ResetFreeRule.next_direction``). Scripted collection
 (``collect.py``), ``ariel-demo`` and fine-tuning (``online/finetune.py``) all go through this rule,
-on any ``TrialEnv``: the simulator here, a real robot in ``online/trial_env.py``.
+on any ``TrialEnv`` (``trial_envs.py``: the simulator, a LeRobot ``Robot``).
 
 ``rollout`` runs one trial and returns it as dataset features (``dataset_schema.feature_value`` is the
 env-observation-to-feature mapping); ``evaluate`` is the episodic evaluation every caller uses.
@@ -13,125 +13,18 @@ env-observation-to-feature mapping); ``evaluate`` is the episodic evaluation eve
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .dataset_schema import BACKWARD, DIRECTIONS, DONE, FORWARD, REWARD, feature_value, next_key, other_direction
-from .envs.widowx_env import WidowXPickPlaceEnv
-from .errors import ArielError
-from .tasks import TaskRegistry, load_registry
+from .dataset_schema import DIRECTIONS, DONE, REWARD, feature_value, next_key, other_direction
+from .trial_envs import TrialEnv
 
 SCHEDULED, UNSCHEDULED = "scheduled", "unscheduled"  # why a trial started with an external reset
 
 Action = Callable[[dict[str, Any]], np.ndarray]  # observation -> 7-D action
-
-
-class TrialEnvError(ArielError):
-    """The world cannot run trials (a disconnected robot, a bad task)."""
-
-
-class TrialEnv(ABC):
-    """Reset-free trials in two directions with sparse 0/1 rewards."""
-
-    forward_task: str
-    backward_task: str
-    direction: str = FORWARD
-
-    @property
-    def task(self) -> str:
-        return self.forward_task if self.direction == FORWARD else self.backward_task
-
-    @abstractmethod
-    def task_description(self, direction: str | None = None) -> str: ...
-
-    def set_direction(self, direction: str) -> None:
-        if direction not in DIRECTIONS:
-            raise ValueError(f"direction must be {FORWARD!r} or {BACKWARD!r}, got {direction!r}")
-        self.direction = direction
-
-    @abstractmethod
-    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
-        """The scene set up by a person for the current direction; returns the observation."""
-
-    @abstractmethod
-    def arm_reset(self) -> dict[str, Any]:
-        """Arm to neutral, gripper open, objects untouched; returns the observation."""
-
-    @abstractmethod
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
-        """Apply one action; the observation after it and the current direction's reward."""
-
-    def needs_external_reset(self) -> str | None:
-        """Why the scene cannot go on without a person (an object out of reach), or None."""
-        return None
-
-    def end_trial(self, rewards: list[float]) -> bool:
-        """Whether the trial succeeded (any step rewarded); a human-labelled source may override."""
-        return any(r > 0 for r in rewards)
-
-    def close(self) -> None:  # noqa: B027 - optional hook
-        """Release the world's resources (simulators, connections); nothing by default."""
-
-
-class SimTrialEnv(TrialEnv):
-    """The PyBullet WidowX scene: ``forward_task`` and its paired reverse share one scene (``self.env``)."""
-
-    def __init__(
-        self,
-        forward_task: str,
-        obs_type: str = "state",
-        image_size: int = 48,
-        seed: int | None = 0,
-        registry: TaskRegistry | str | None = None,  # or a user's registry file (tasks.load_registry)
-        **env_kwargs,
-    ):
-        registry = registry if isinstance(registry, TaskRegistry) else load_registry(registry)
-        task = registry.get(forward_task)
-        if task.direction != FORWARD:
-            raise TrialEnvError(
-                f"{forward_task!r} is a backward task; give the forward task (here {task.reverse!r}): "
-                "the forward task and its reverse are practised together"
-            )
-        self.forward_task, self.backward_task = task.name, task.reverse
-        self.env = WidowXPickPlaceEnv(
-            task=self.forward_task, obs_type=obs_type, image_size=image_size, registry=registry, **env_kwargs
-        )
-        if seed is not None:
-            self.env.reset(seed=seed)  # a first layout (the practice loop counts interventions itself)
-
-    def task_description(self, direction: str | None = None) -> str:
-        name = self.forward_task if (direction or self.direction) == FORWARD else self.backward_task
-        return self.env.registry.get(name).description
-
-    def set_direction(self, direction: str) -> None:
-        super().set_direction(direction)
-        self.env.set_task(self.task)
-
-    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
-        if seed is not None:
-            from gymnasium.utils import seeding
-
-            self.env.np_random, _ = seeding.np_random(seed)
-        self.env.external_reset()
-        return self.env._observation()
-
-    def arm_reset(self) -> dict[str, Any]:
-        self.env.reset_arm()
-        return self.env._observation()
-
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
-        obs, reward, _, _, _ = self.env.step(action)
-        return obs, float(reward)
-
-    def needs_external_reset(self) -> str | None:
-        return self.env.needs_external_reset()
-
-    def close(self) -> None:
-        self.env.close()
 
 
 @dataclass(frozen=True)

@@ -49,8 +49,8 @@ def free_port() -> int:
 # Modules a warm process has imported before it forks: `import lerobot_ariel` alone (torch, LeRobot's configs)
 # is ~8 s of a 2-core machine's time, paid again by every cold command.
 _WARM_MODULES = [
-    "lerobot_ariel", "lerobot_ariel.scripts.collect", "lerobot_ariel.scripts.demo", "lerobot_ariel.scripts.experiment",
-    "lerobot_ariel.scripts.finetune", "lerobot_ariel.scripts.scripted_eval", "lerobot_ariel.dataset_tools.cli",
+    "lerobot_ariel", "lerobot_ariel.scripts.ariel_collect", "lerobot_ariel.scripts.ariel_demo", "lerobot_ariel.scripts.ariel_experiment",
+    "lerobot_ariel.scripts.ariel_finetune", "lerobot_ariel.scripts.ariel_scripted_eval", "lerobot_ariel.dataset_tools.cli",
     "lerobot.scripts.lerobot_train", "lerobot.scripts.lerobot_eval",
 ]  # fmt: skip
 

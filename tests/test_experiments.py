@@ -1,4 +1,4 @@
-"""Every learning experiment in experiments/ run for real at toy scale (a subprocess, offline, temporary
+"""Every learning study in benchmarks/learning/ run for real at toy scale (a subprocess, offline, temporary
 folders, the session's tiny prior data and 2-step policy), checking that its tables print. The figures
 themselves mean nothing at this size; the full-size runs are in benchmarks/RESULTS.md."""
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 from _cli import run_cli
 
-EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "benchmarks" / "learning"
 RATE = r"(\d\.\d\d|nan)"
 
 

@@ -6,11 +6,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = [
-    {"dataset_schema", "errors", "cli_common", "ownership"},
+    {"dataset_schema", "errors", "cli_common", "ownership", "graceful_stop"},
     {"tasks", "task_table", "quiet"},
     {"sim"},
     {"envs"},
-    {"policies", "scripted", "practice", "collect", "replay", "dataset_txn", "dataset_tools"}
+    {"policies", "scripted", "trial_envs", "practice", "collect", "replay", "dataset_txn", "dataset_tools"}
     | {"robots", "teleoperators"},
     {"online"},
     {"experiments"},

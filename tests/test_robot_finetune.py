@@ -40,7 +40,7 @@ class FakeArm:
 
 
 def _labelled_env(answers):
-    from lerobot_ariel.online.trial_env import HumanSuccessLabel, RobotTrialEnv
+    from lerobot_ariel.trial_envs import HumanSuccessLabel, RobotTrialEnv
 
     arm = FakeArm()
     prompts = []
@@ -219,8 +219,8 @@ def test_unknown_robot_options_fail_in_one_line_before_anything_is_written(offli
 
 
 def test_a_classifier_rewards_each_step_above_its_threshold():
-    from lerobot_ariel.online.trial_env import ClassifierReward, RobotTrialEnv
     from lerobot_ariel.practice import rollout
+    from lerobot_ariel.trial_envs import ClassifierReward, RobotTrialEnv
 
     arm = FakeArm()
     # the fake camera's brightness counts the actions sent: "success" once 3 have gone out
@@ -275,10 +275,10 @@ def test_a_simulated_person_labels_only_the_trials_end_and_resets_only_when_aske
     on the gym env's scene and on widowx_sim alike."""
     from lerobot_ariel.dataset_schema import REWARD
     from lerobot_ariel.online.buffer import OnlineBuffer
-    from lerobot_ariel.online.trial_env import RobotTrialEnv, SimSuccess, SimulatedPerson
-    from lerobot_ariel.practice import SimTrialEnv, rollout
+    from lerobot_ariel.practice import rollout
     from lerobot_ariel.robots.widowx_sim import WidowXSim, WidowXSimConfig
     from lerobot_ariel.scripted import ScriptedPickPlacePolicy, ScriptedSettings
+    from lerobot_ariel.trial_envs import RobotTrialEnv, SimSuccess, SimTrialEnv, SimulatedPerson
 
     world = SimTrialEnv("duck_in_box", obs_type="state", seed=0)
     robot = WidowXSim(WidowXSimConfig(task="duck_in_box", seed=0, reset_after_success_s=0.0))
@@ -311,7 +311,7 @@ def test_ariel_finetune_with_a_simulated_person_gets_labels_only(offline, tmp_pa
 
     from lerobot_ariel.online.config import FinetuneConfig, RewardSpec
     from lerobot_ariel.online.finetune import Finetuner
-    from lerobot_ariel.online.trial_env import SimulatedPerson
+    from lerobot_ariel.trial_envs import SimulatedPerson
 
     prior, policy_dir = offline
     cfg = FinetuneConfig.build(

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lerobot_ariel.scripted import ScriptedPickPlacePolicy, ScriptedSettings
-from lerobot_ariel.scripts.scripted_eval import scripted_success_rate
+from lerobot_ariel.scripts.ariel_scripted_eval import scripted_success_rate
 from lerobot_ariel.tasks import default_registry
 
 TRAIN = default_registry().names(split="train")

@@ -665,7 +665,7 @@ def test_limits_are_checked_against_the_hardware_table(limits, says):
 
 # ---- Ctrl-C and SIGTERM in the online loop: the step finishes, the arm parks, then the torque goes off
 def _trial_env(robot):
-    from lerobot_ariel.online.trial_env import HumanSuccessLabel, RobotTrialEnv
+    from lerobot_ariel.trial_envs import HumanSuccessLabel, RobotTrialEnv
 
     return RobotTrialEnv(robot, "duck_in_box", "duck_out_of_box", {}, HumanSuccessLabel(ask=lambda q: "y"),
                          prompt=lambda q: "")  # fmt: skip
@@ -675,7 +675,7 @@ def _trial_env(robot):
 def test_a_signal_mid_trial_parks_the_arm_and_a_second_one_stops_it(robot, servos, monkeypatch, signals):
     import signal as signal_module
 
-    from lerobot_ariel.online.graceful_stop import EmergencyStop, GracefulStop, StopRequested
+    from lerobot_ariel.graceful_stop import EmergencyStop, GracefulStop, StopRequested
     from lerobot_ariel.practice import rollout
 
     sent = []
@@ -714,7 +714,7 @@ def test_a_signal_mid_trial_parks_the_arm_and_a_second_one_stops_it(robot, servo
 
 
 def test_ariel_park_parks_an_arm_a_fault_left_holding(robot, servos, monkeypatch, capsys):
-    from lerobot_ariel.scripts import park as park_script
+    from lerobot_ariel.scripts import ariel_park as park_script
 
     servos.fail_reads = True
     with pytest.raises(WidowXBusError):

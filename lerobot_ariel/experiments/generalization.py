@@ -55,7 +55,8 @@ def evaluate_checkpoint(
 
     from ..dataset_schema import FORWARD, TASK_EMBEDDING
     from ..policies.ariel.modeling_ariel import ARIELPolicy
-    from ..practice import SimTrialEnv, evaluate, evaluation_layouts
+    from ..practice import evaluate, evaluation_layouts
+    from ..trial_envs import SimTrialEnv
 
     policy = ARIELPolicy.from_pretrained(policy_dir).eval()
     pre, post = make_pre_post_processors(policy.config, pretrained_path=str(policy_dir))

@@ -6,7 +6,7 @@ whichever prior skills already transfer. This runs the offline policy with each 
 layouts for every vector) and with the initial mixtures, so an online run's final success can be compared
 with the best prior skill chosen in hindsight, not only with the mixture it starts from.
 
-It lives in the package (not only as ``experiments/prior_skills_on_target.py``, which calls it) because a sweep's
+It lives in the package (not only as ``benchmarks/learning/prior_skills_on_target.py``, which calls it) because a sweep's
 jobs run it wherever the package is installed (``best_prior_skill: true`` in an experiment file).
 
     python -m lerobot_ariel.experiments.prior_skills --policy outputs/ariel_state/checkpoints/last/pretrained_model \

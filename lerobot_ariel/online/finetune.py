@@ -37,7 +37,8 @@ import torch
 
 from ..dataset_schema import BACKWARD, DIRECTIONS, FORWARD, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING
 from ..ownership import folder_lock
-from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, TrialEnv, evaluate, evaluation_layouts, rollout
+from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, evaluate, evaluation_layouts, rollout
+from ..trial_envs import TrialEnv
 from .actors import ActorVariants
 from .buffer import OnlineBuffer, prior_sample, to_policy_batch
 from .cem import TaskEmbeddingCEM

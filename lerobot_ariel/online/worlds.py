@@ -10,17 +10,18 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..dataset_schema import FORWARD
-from ..practice import SimTrialEnv, TrialEnv
 from ..tasks import load_registry
-from .config import FinetuneConfig, FinetuneError
-from .trial_env import (
+from ..trial_envs import (
     ClassifierReward,
     HumanSuccessLabel,
     RobotTrialEnv,
     SimSuccess,
+    SimTrialEnv,
     SimulatedPerson,
+    TrialEnv,
     lerobot_reward_classifier,
 )
+from .config import FinetuneConfig, FinetuneError
 
 
 def make_worlds(cfg: FinetuneConfig, obs_type: str, image_size: int) -> tuple[TrialEnv, TrialEnv | None]:

@@ -137,7 +137,7 @@ class ARIELPolicy(PreTrainedPolicy):
 
     def action_distribution(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """The actor's (mean, log_std) on a training batch's s, with gradients: for losses of a caller's own
-        (``experiments/imitation_probe.py`` fits the actor to chosen trajectories)."""
+        (``benchmarks/learning/imitation_probe.py`` fits the actor to chosen trajectories)."""
         return self.actor(*self._inputs(batch, step=0))
 
     def forward(

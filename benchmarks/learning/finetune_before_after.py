@@ -6,7 +6,7 @@ data (the run's start), "after" the run's final policy with its final mixtures. 
 policy as it is deployed: every episode with the one z that final/pretrained_model maps the target's task
 string to (the heaviest mixture component's mean), which is what lerobot-eval runs.
 
-    python experiments/finetune_before_after.py --run /tmp/ft_lego --episodes 50
+    python benchmarks/learning/finetune_before_after.py --run /tmp/ft_lego --episodes 50
 """
 
 from __future__ import annotations

@@ -1,24 +1,134 @@
-"""Online trials on a LeRobot ``Robot`` (``widowx`` or ``widowx_sim``) as a ``practice.TrialEnv``.
+"""The worlds trials run in, all behind one interface (``TrialEnv``): reset-free trials in two directions.
 
-No simulator knows the object poses on a real robot, so rewards come from a person's label at the end of
-each trial (the paper's reward query) or a success classifier, and the person is asked for each external
-reset. On ``widowx_sim`` the scene's own success test gives the reward and the sim lays the scene out, so
-the loop is the one ``--env.type=ariel_widowx`` runs, through the robot interface.
+- ``SimTrialEnv``: the PyBullet WidowX scene (collection, ``ariel-demo``, evaluation, fine-tuning in sim).
+- ``RobotTrialEnv``: a LeRobot ``Robot`` (``widowx`` or ``widowx_sim``). No simulator knows the object
+  poses on a real robot, so rewards come from a person's label at the end of each trial (the paper's
+  reward query) or a success classifier (``RewardSource``), and the person is asked for each external
+  reset. Observations are mapped to the env's format (``agent_pos``, ``pixels``), so the policy sees what
+  it was trained on; actions go out as ``ROBOT_ACTION_NAMES`` dicts and the robot bounds every one of them.
+- ``SimulatedPerson``: a sim world that answers only as a person would (end-of-trial labels).
 
-Observations are mapped to the env's format (``agent_pos``, ``pixels``), so the policy sees what it was
-trained on; actions go out as ``ROBOT_ACTION_NAMES`` dicts and the robot bounds every one of them.
+How trials follow each other (the reset-free rule) and how a controller is evaluated is ``practice.py``.
 """
+
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from ..dataset_schema import CAMERA, FORWARD, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
-from ..practice import TrialEnv, TrialEnvError
 from . import graceful_stop
+from .dataset_schema import BACKWARD, CAMERA, DIRECTIONS, FORWARD, ROBOT_ACTION_NAMES, ROBOT_STATE_NAMES
+from .envs.widowx_env import WidowXPickPlaceEnv
+from .errors import ArielError
+from .tasks import TaskRegistry, load_registry
+
+
+class TrialEnvError(ArielError):
+    """The world cannot run trials (a disconnected robot, a bad task)."""
+
+
+class TrialEnv(ABC):
+    """Reset-free trials in two directions with sparse 0/1 rewards."""
+
+    forward_task: str
+    backward_task: str
+    direction: str = FORWARD
+
+    @property
+    def task(self) -> str:
+        return self.forward_task if self.direction == FORWARD else self.backward_task
+
+    @abstractmethod
+    def task_description(self, direction: str | None = None) -> str: ...
+
+    def set_direction(self, direction: str) -> None:
+        if direction not in DIRECTIONS:
+            raise ValueError(f"direction must be {FORWARD!r} or {BACKWARD!r}, got {direction!r}")
+        self.direction = direction
+
+    @abstractmethod
+    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
+        """The scene set up by a person for the current direction; returns the observation."""
+
+    @abstractmethod
+    def arm_reset(self) -> dict[str, Any]:
+        """Arm to neutral, gripper open, objects untouched; returns the observation."""
+
+    @abstractmethod
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
+        """Apply one action; the observation after it and the current direction's reward."""
+
+    def needs_external_reset(self) -> str | None:
+        """Why the scene cannot go on without a person (an object out of reach), or None."""
+        return None
+
+    def end_trial(self, rewards: list[float]) -> bool:
+        """Whether the trial succeeded (any step rewarded); a human-labelled source may override."""
+        return any(r > 0 for r in rewards)
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the world's resources (simulators, connections); nothing by default."""
+
+
+class SimTrialEnv(TrialEnv):
+    """The PyBullet WidowX scene: ``forward_task`` and its paired reverse share one scene (``self.env``)."""
+
+    def __init__(
+        self,
+        forward_task: str,
+        obs_type: str = "state",
+        image_size: int = 48,
+        seed: int | None = 0,
+        registry: TaskRegistry | str | None = None,  # or a user's registry file (tasks.load_registry)
+        **env_kwargs,
+    ):
+        registry = registry if isinstance(registry, TaskRegistry) else load_registry(registry)
+        task = registry.get(forward_task)
+        if task.direction != FORWARD:
+            raise TrialEnvError(
+                f"{forward_task!r} is a backward task; give the forward task (here {task.reverse!r}): "
+                "the forward task and its reverse are practised together"
+            )
+        self.forward_task, self.backward_task = task.name, task.reverse
+        self.env = WidowXPickPlaceEnv(
+            task=self.forward_task, obs_type=obs_type, image_size=image_size, registry=registry, **env_kwargs
+        )
+        if seed is not None:
+            self.env.reset(seed=seed)  # a first layout (the practice loop counts interventions itself)
+
+    def task_description(self, direction: str | None = None) -> str:
+        name = self.forward_task if (direction or self.direction) == FORWARD else self.backward_task
+        return self.env.registry.get(name).description
+
+    def set_direction(self, direction: str) -> None:
+        super().set_direction(direction)
+        self.env.set_task(self.task)
+
+    def external_reset(self, seed: int | None = None) -> dict[str, Any]:
+        if seed is not None:
+            from gymnasium.utils import seeding
+
+            self.env.np_random, _ = seeding.np_random(seed)
+        self.env.external_reset()
+        return self.env._observation()
+
+    def arm_reset(self) -> dict[str, Any]:
+        self.env.reset_arm()
+        return self.env._observation()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float]:
+        obs, reward, _, _, _ = self.env.step(action)
+        return obs, float(reward)
+
+    def needs_external_reset(self) -> str | None:
+        return self.env.needs_external_reset()
+
+    def close(self) -> None:
+        self.env.close()
 
 
 def robot_obs_to_env(obs: dict[str, Any]) -> dict[str, Any]:

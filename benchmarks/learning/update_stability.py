@@ -11,7 +11,7 @@ If success swings by much more than the evaluation's own noise while the data st
 online phase's evaluations measure which iterate they happened to catch: averaging the iterates is then
 the cheapest fix.
 
-    python experiments/update_stability.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
+    python benchmarks/learning/update_stability.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
         --prior /tmp/prior_wp --ema 0.005
 """
 
@@ -57,7 +57,8 @@ def main() -> None:
     from lerobot_ariel.dataset_schema import FORWARD
     from lerobot_ariel.online.config import FinetuneConfig
     from lerobot_ariel.online.finetune import Finetuner
-    from lerobot_ariel.practice import SimTrialEnv, evaluate
+    from lerobot_ariel.practice import evaluate
+    from lerobot_ariel.trial_envs import SimTrialEnv
 
     datasets.disable_progress_bars()
     torch.set_num_threads(max(1, int(os.environ.get("OMP_NUM_THREADS", "2"))))

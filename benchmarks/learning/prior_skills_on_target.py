@@ -2,7 +2,7 @@
 prior task vector held fixed, and the initial mixtures (the implementation is
 ``lerobot_ariel.experiments.prior_skills``, which a sweep's jobs run; this keeps the script beside the others).
 
-    python experiments/prior_skills_on_target.py --policy outputs/ariel_state/checkpoints/last/pretrained_model \
+    python benchmarks/learning/prior_skills_on_target.py --policy outputs/ariel_state/checkpoints/last/pretrained_model \
         --prior data/prior_state --task lego_in_pot --episodes 40 [--registry my_tasks.yaml] [--json rows.json]
 """
 

@@ -28,7 +28,7 @@ from ..online.config import FinetuneConfig
 @parser.wrap()
 def finetune(cfg: FinetuneConfig):
     from ..errors import ArielError
-    from ..online.graceful_stop import EmergencyStop, GracefulStop
+    from ..graceful_stop import EmergencyStop, GracefulStop
 
     policy_path = parser.get_path_arg("policy")
     if policy_path:

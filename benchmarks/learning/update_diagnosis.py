@@ -16,7 +16,7 @@ run's own online data, measures what AWAC's actor update is driven by:
   of the frames (1.0: no preference), with the advantage the policy trains its actor on (``--policy.advantage``);
 - how far the actor's mean action moved from the offline actor's on the online states.
 
-    python experiments/update_diagnosis.py --run outputs/ft --cem_run outputs/ft_cem --out outputs/diagnosis
+    python benchmarks/learning/update_diagnosis.py --run outputs/ft --cem_run outputs/ft_cem --out outputs/diagnosis
 """
 
 from __future__ import annotations

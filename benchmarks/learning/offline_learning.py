@@ -1,7 +1,7 @@
 """Does the ariel policy learn offline? Collect mediocre scripted data, train with lerobot-train, evaluate
 every task of the data with lerobot-eval, and compare per task with the data's own success rate.
 
-    python experiments/offline_learning.py --data /tmp/prior_wp --out /tmp/offline_wp --episodes 20 \\
+    python benchmarks/learning/offline_learning.py --data /tmp/prior_wp --out /tmp/offline_wp --episodes 20 \\
         --collect "--with_images=false --align_yaw=false --next_observations=true --wrong_place_prob=0.5 \\
                    --trajectories_per_task=150"
 
@@ -24,7 +24,7 @@ import sys
 import time
 from pathlib import Path
 
-RECIPES = Path(__file__).resolve().parents[1] / "configs" / "recipes"
+RECIPES = Path(__file__).resolve().parents[2] / "configs" / "recipes"
 
 
 def _run(name: str, *args: str, log: Path) -> float:

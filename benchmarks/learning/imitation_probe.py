@@ -22,7 +22,7 @@ The set-up is ariel-finetune's (``FinetuneConfig.build`` + ``Finetuner``: the po
 sim, ``act``); trials are ``practice.rollout``, success rates ``practice.evaluate`` (start layout ``s`` is
 the external reset seeded with ``s``).
 
-    python experiments/imitation_probe.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
+    python benchmarks/learning/imitation_probe.py --policy /tmp/offline_wp/train/checkpoints/last/pretrained_model \
         --prior /tmp/prior_wp --task lego_in_pot --z_task "put the teddy bear in the tray"
 """
 

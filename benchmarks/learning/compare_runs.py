@@ -3,11 +3,11 @@
 An online run improves by CEM choosing among the prior skills (task vectors) and by its gradient updates.
 This puts its evaluation beside the same run with ``--updates_per_trajectory=0`` (CEM alone, the same seed
 and so the same evaluation layouts) and beside the best prior task vector held fixed, chosen in hindsight
-(``experiments/prior_skills_on_target.py --json``): what the updates add is the difference to CEM alone,
+(``benchmarks/learning/prior_skills_on_target.py --json``): what the updates add is the difference to CEM alone,
 and the online phase beats direct transfer only above the best prior skill. The rows also go into the run's
 ``summary.json`` under ``comparison``.
 
-    python experiments/compare_runs.py --run outputs/ft --cem_run outputs/ft_cem --prior_skills outputs/skills.json
+    python benchmarks/learning/compare_runs.py --run outputs/ft --cem_run outputs/ft_cem --prior_skills outputs/skills.json
 """
 
 from __future__ import annotations

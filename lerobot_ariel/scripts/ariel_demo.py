@@ -18,9 +18,10 @@ from tqdm import tqdm
 
 from ..cli_common import UsageError, at_least, run
 from ..dataset_schema import FORWARD
-from ..practice import ResetFreeRule, SimTrialEnv
+from ..practice import ResetFreeRule
 from ..scripted import ScriptedPickPlacePolicy, ScriptedSettings
 from ..tasks import TaskError, load_registry
+from ..trial_envs import SimTrialEnv
 
 PROG = "ariel-demo"
 
