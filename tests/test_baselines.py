@@ -63,13 +63,13 @@ def test_r3l_alternates_every_trial_and_trains_a_perturbation_agent_on_novelty(o
     cfg = finetune_config(policy_dir, tmp_path / "run", prior=type("P", (), {"root": prior}), method="r3l",
                           total_trials=8, **_small())  # fmt: skip
     ft = Finetuner(cfg, env=env)
-    assert ft.perturbation is not None and ft._controller("backward") is ft.perturbation.policy
+    assert ft.method.name == "r3l" and ft._controller("backward") is ft.method.perturbation.policy
     assert ft._controller("forward") is ft.policy
-    pert_before = [p.detach().clone() for p in ft.perturbation.policy.actor.parameters()]
+    pert_before = [p.detach().clone() for p in ft.method.perturbation.policy.actor.parameters()]
     st = ft.run(progress=False)
     assert [h["direction"] for h in st.history] == ["forward", "backward"] * 4
     assert all(h["z_task"] == FWD for h in st.history if h["direction"] == "forward")
-    after = ft.perturbation.policy.actor.parameters()
+    after = ft.method.perturbation.policy.actor.parameters()
     assert any(not torch.equal(a, b) for a, b in zip(pert_before, after, strict=True))
     rows = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
     novelty = [r["perturbation_novelty"] for r in rows if "perturbation_novelty" in r]
@@ -78,7 +78,7 @@ def test_r3l_alternates_every_trial_and_trains_a_perturbation_agent_on_novelty(o
     cfg2 = finetune_config(policy_dir, tmp_path / "run", prior=type("P", (), {"root": prior}), method="r3l",
                            total_trials=8, resume=True, **_small())  # fmt: skip
     ft2 = Finetuner(cfg2, env=ScheduledEnv(lambda trial, d: False))
-    saved, loaded = ft.perturbation.policy.state_dict(), ft2.perturbation.policy.state_dict()
+    saved, loaded = ft.method.perturbation.policy.state_dict(), ft2.method.perturbation.policy.state_dict()
     pairs = zip(saved.values(), loaded.values(), strict=True)
     assert all(torch.equal(a, b) for a, b in pairs)
     # resuming it as another method is refused in one line

@@ -217,6 +217,32 @@ def test_end_to_end_cli_then_lerobot_eval_on_the_final_policy(offline, tmp_path)
     assert "pc_success" in json.dumps(info)
 
 
+def test_a_set_up_step_that_fails_releases_the_worlds_and_the_run_folder(offline, tmp_path):
+    """Set-up is a sequence of steps (folder, policy, worlds, data, task vectors); one failing after the worlds are
+    open closes them (a robot parks there) and frees the run folder, removed when nothing else was written."""
+    from lerobot_ariel.online.config import FinetuneError
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    closed = []
+
+    class Tracked(ScheduledEnv):
+        def close(self):
+            closed.append(self)
+
+    env, eval_env = Tracked(lambda t, d: False), Tracked(lambda t, d: False)
+    bad_prior = tmp_path / "not_a_dataset"
+    bad_prior.mkdir()
+    cfg = finetune_config(policy_dir, tmp_path / "run", total_trials=2, eval_episodes=0,
+                          prior=type("P", (), {"root": bad_prior})())  # fmt: skip
+    with pytest.raises(FinetuneError, match="is not a LeRobotDataset"):
+        Finetuner(cfg, env=env, eval_env=eval_env)
+    assert closed == [env, eval_env]
+    assert not (tmp_path / "run").exists()  # only its lock had been written
+    cfg = finetune_config(policy_dir, tmp_path / "run", total_trials=2, eval_episodes=0)
+    assert Finetuner(cfg, env=Tracked(lambda t, d: False)).state.trial == 0  # the folder is free for the next run
+
+
 def test_bad_inputs_give_one_clear_error(offline, tmp_path):
     prior, policy_dir = offline
     res = run_cli("ariel-finetune", *ft_args(policy_dir, prior, tmp_path / "a")[1:], "--total_trials=1")

@@ -3,7 +3,8 @@
 submitit (Meta's, on PyPI) rather than Ray: every job here is already a stand-alone command line that writes
 its own folder, which is what SLURM runs natively; submitit submits such commands from Python with no
 daemon or cluster service of its own to set up, which Ray needs on every node. Both engines run a job only
-once its dependencies are done, and both leave the same marker (``job_done.json``) in the sweep folder,
+once its dependencies are done (the local engine and submitit's local executor start it then; SLURM holds it,
+submitted at once, with ``--dependency=afterok``), and both leave the same marker in the sweep's ``jobs/``,
 so a sweep started on one machine (or engine) goes on from its folder on another.
 
 Resume, per stage: ``ariel-collect`` and ``ariel-finetune --resume=true`` go on from their own partial
@@ -211,64 +212,131 @@ def _interrupt(proc: subprocess.Popen, grace_s: float = 60.0) -> None:
 class SubmititArgs:
     cluster: str = "slurm"  # "slurm", or "local" (submitit's local executor: what the tests use)
     partition: str | None = None
-    timeout_min: int = 120  # per job: a finetune job resumes from its folder if SLURM cuts it
+    timeout_min: int = 120  # per job; a job SLURM cuts is submitted again by the next run of the same command
     cpus_per_task: int = 2
     gpus_per_node: int = 0
     mem_gb: int = 16
+    poll_s: float = 5.0  # how often the driver looks at its jobs' markers and the queue
 
 
-def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None) -> SweepResult:
-    """Each ready job as one submitit job; waves of ready jobs until all are done or one fails."""
+DRIVER_STATE = "submitit/driver_state.json"  # job key -> the scheduler's job id, written at each submission
+
+
+class RunAndMark:
+    """What a submitit job runs, on its node: the command that brings the job to done from whatever its folder
+    holds then (``command_for``), and its done marker after it succeeds. The marker is written by the job, not
+    the driver, so a job that ends while no driver runs is still seen as done."""
+
+    def __init__(self, root: Path, job: Job, threads: int):
+        self.root, self.job, self.threads = root, job, threads
+
+    def __call__(self) -> None:
+        argv = command_for(self.root, self.job)
+        if argv is None:
+            mark_done(self.root, self.job, 0.0, self.job.argv)
+            return
+        self.job.folder(self.root).parent.mkdir(parents=True, exist_ok=True)
+        log = log_path(self.root, self.job)
+        log.parent.mkdir(parents=True, exist_ok=True)
+        start = time.time()
+        with open(log, "a") as fh:
+            fh.write(f"$ {' '.join(argv)}\n")
+            fh.flush()
+            rc = subprocess.run(argv, stdout=fh, stderr=subprocess.STDOUT, env=_env(self.threads)).returncode
+        if rc != 0:
+            raise RuntimeError(f"{self.job.key} exited with status {rc}: see {log}")
+        mark_done(self.root, self.job, time.time() - start, argv)
+
+
+def _alive(cluster: str, job_id: str) -> bool:
+    """Whether a job submitted by an earlier driver is still queued or running (so it is not submitted again)."""
+    if cluster == "local":  # submitit's local job id is its process id
+        try:
+            cmdline = Path(f"/proc/{int(job_id)}/cmdline").read_bytes()
+        except (OSError, ValueError):
+            return False
+        return b"submitit" in cmdline
+    out = subprocess.run(["squeue", "--noheader", "--jobs", job_id, "--format=%T"], capture_output=True, text=True)
+    return out.returncode == 0 and bool(out.stdout.strip())
+
+
+def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
+                 deadline: float | None = None) -> SweepResult:  # fmt: skip
+    """Each job submitted once, as soon as it can run without waiting for an unrelated one: on SLURM every job
+    at once, held by the scheduler until its dependencies succeed (``--dependency=afterok``); on submitit's local
+    executor each job when its own dependencies are done. Which job has which scheduler id is on disk
+    (``DRIVER_STATE``), so the same command after a killed driver finds its jobs queued or running and submits
+    only those that are neither done nor alive. ``deadline``: the driver stops waiting then (the jobs go on; the
+    same command picks them up)."""
     try:
         import submitit
     except ImportError as e:
         raise RuntimeError("--engine=submitit needs submitit: pip install 'lerobot_policy_ariel[cluster]'") from e
     res = SweepResult()
+    native = args.cluster == "slurm"  # the scheduler holds a job until its dependencies succeed
     executor = submitit.AutoExecutor(folder=str(root / "submitit" / "%j"), cluster=args.cluster)
-    params = {
-        "timeout_min": args.timeout_min,
-        "cpus_per_task": args.cpus_per_task,
-        "mem_gb": args.mem_gb,
-        "name": "ariel-experiment",
-    }
-    if args.cluster == "slurm":
+    params = {"timeout_min": args.timeout_min, "cpus_per_task": args.cpus_per_task, "mem_gb": args.mem_gb,
+              "name": "ariel-experiment"}  # fmt: skip
+    if native:
         params.update(slurm_partition=args.partition, gpus_per_node=args.gpus_per_node)
     executor.update_parameters(**{k: v for k, v in params.items() if v is not None})
+    state_path = root / DRIVER_STATE
+    try:
+        submitted = json.loads(state_path.read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        submitted = {}
     by_key = {j.key: j for j in jobs}
-    pending = [j.key for j in jobs if not is_done(root, j)]
-    res.done = [j.key for j in jobs if is_done(root, j)]
-    while pending:
-        ready = [k for k in pending if all(d in res.done for d in by_key[k].deps)]
-        blocked = [k for k in pending if any(d in res.failed or d in res.skipped for d in by_key[k].deps)]
-        for k in blocked:
-            pending.remove(k)
-            res.skipped.append(k)
-        if not ready:
+    live: dict[str, object] = {}  # key -> a submitit job (submitted now), or its id (an earlier driver's)
+    pending = []
+    for j in jobs:
+        if is_done(root, j):
+            res.done.append(j.key)
+        elif j.key in submitted and _alive(args.cluster, submitted[j.key]):
+            live[j.key] = submitted[j.key]
+        else:
+            pending.append(j.key)
+
+    def job_id(key: str) -> str:
+        return live[key] if isinstance(live[key], str) else live[key].job_id
+
+    while pending or live:
+        if deadline is not None and time.time() >= deadline:
+            res.stopped = True
             break
-        wave = []
-        for key in ready:
-            pending.remove(key)
-            job = by_key[key]
-            argv = _prepare(root, job, res)
-            if argv is None:
+        for key in list(pending):
+            deps = by_key[key].deps
+            if any(d in res.failed or d in res.skipped for d in deps):
+                pending.remove(key)
+                res.skipped.append(key)
                 continue
-            fn = submitit.helpers.CommandFunction(argv, env=_env(args.cpus_per_task))
-            wave.append((key, argv, time.time(), executor.submit(fn)))
-        for key, argv, start, sjob in wave:
-            try:
-                text = sjob.result()
-                ok = True
-            except Exception as e:  # noqa: BLE001 - submitit re-raises the job's failure; it goes in the log
-                text, ok = str(e), False
-            log = log_path(root, by_key[key])
-            log.parent.mkdir(parents=True, exist_ok=True)
-            log.write_text(f"$ {' '.join(argv)}\n{text}")
-            if ok:
-                mark_done(root, by_key[key], time.time() - start, argv)
+            if not all(d in res.done or (native and d in live) for d in deps):
+                continue
+            after = [job_id(d) for d in deps if d in live]
+            if native:  # a dependency that fails cancels its dependants instead of leaving them queued forever
+                extra = {"dependency": f"afterok:{':'.join(after)}", "kill-on-invalid-dep": "yes"} if after else {}
+                executor.update_parameters(slurm_additional_parameters=extra)
+            live[key] = executor.submit(RunAndMark(root, by_key[key], args.cpus_per_task))
+            pending.remove(key)
+            submitted[key] = live[key].job_id
+            state_path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(state_path, json.dumps(submitted, indent=1))
+        for key in list(live):
+            handle = live[key]
+            if is_done(root, by_key[key]):
                 res.done.append(key)
                 res.ran.append(key)
+            elif (handle.done() if not isinstance(handle, str) and not native
+                  else not _alive(args.cluster, job_id(key))):  # fmt: skip
+                if is_done(root, by_key[key]):  # its marker landed between the two looks
+                    res.done.append(key)
+                    res.ran.append(key)
+                else:
+                    res.failed[key] = str(log_path(root, by_key[key]))
             else:
-                res.failed[key] = str(log)
+                continue
+            del live[key]
             if progress is not None:
-                progress(key, 0 if ok else 1)
+                progress(key, 0 if key in res.done else 1)
+        if pending or live:
+            time.sleep(args.poll_s)
     return res

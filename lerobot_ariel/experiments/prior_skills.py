@@ -6,8 +6,8 @@ whichever prior skills already transfer. This runs the offline policy with each 
 layouts for every vector) and with the initial mixtures, so an online run's final success can be compared
 with the best prior skill chosen in hindsight, not only with the mixture it starts from.
 
-It lives in the package (not only as ``benchmarks/learning/prior_skills_on_target.py``, which calls it) because a sweep's
-jobs run it wherever the package is installed (``best_prior_skill: true`` in an experiment file).
+It lives in the package (not only as ``benchmarks/learning/prior_skills_on_target.py``, which calls it)
+because a sweep's jobs run it wherever the package is installed (``best_prior_skill: true`` in an experiment file).
 
     python -m lerobot_ariel.experiments.prior_skills --policy outputs/ariel_state/checkpoints/last/pretrained_model \
         --prior data/prior_state --task lego_in_pot --episodes 40
@@ -37,11 +37,19 @@ def main(argv: list[str] | None = None) -> None:
         help="which prior task vectors to run (by the direction of their prior task); own: every vector, each in "
         "its own direction only (forward vectors on the target, backward ones on the reset task)",
     )
-    ap.add_argument("--seed", type=int, default=0,
-                    help="the run's --seed: its evaluation layouts are used; also the mixture rows' z draws")
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="the run's --seed: its evaluation layouts are used; also the mixture rows' z draws",
+    )
     ap.add_argument("--trajectory_length", type=int, default=40, help="steps per episode (ariel-finetune's M)")
-    ap.add_argument("--registry", type=Path, default=None,
-                    help="a task registry file with the user's own tasks beside the bundled ones (as --env.registry)")
+    ap.add_argument(
+        "--registry",
+        type=Path,
+        default=None,
+        help="a task registry file with the user's own tasks beside the bundled ones (as --env.registry)",
+    )
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here (task vector -> success)")
     args = ap.parse_args(argv)
     import datasets

@@ -208,7 +208,7 @@ def _online_table(exp: ExperimentSpec, runs: dict, skills: dict) -> list[str]:
         "Mean ± standard error over the seeds, and in brackets ± the binomial standard error of that mean "
         f"(the evaluation episodes' own noise: {', '.join(map(str, sorted(e for e in episodes if e))) or '?'} "
         "episodes per direction and evaluation, each from a fresh layout; the layouts differ per seed). "
-        "\"At the end\" is the last evaluation; \"max over evaluations\" is each run's highest evaluation, an "
+        '"At the end" is the last evaluation; "max over evaluations" is each run\'s highest evaluation, an '
         "optimistic figure.",
     ]
     if exp.best_prior_skill:

@@ -12,11 +12,14 @@ never reach the critic. The online dataset holds the same columns, so the buffer
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import torch
 
 from ..dataset_schema import ACTION, BACKWARD, DONE, REWARD, TASK_EMBEDDING, next_key
-from ..replay import TransitionStore
+from ..replay import TransitionStore, load_transition_store
+from .config import FinetuneError
 
 META_BATCH_TASKS = 8  # prior batches: 8 tasks per batch, as the original code samples
 
@@ -133,6 +136,28 @@ class OnlineBuffer:
         if self.returns is not None:
             out["mc_return"] = self._arrays["mc_return"][idx]
         return out
+
+
+def load_prior(spec, prior_fraction: float, tasks: list[str], obs_keys: list[str]):
+    """The prior data as a ``TransitionStore`` and, per its task, the policy's task column; ``(None, [])`` when
+    no prior data is given or none is sampled."""
+    if not spec.given or prior_fraction == 0:
+        return None, []
+    root = spec.root
+    if root is None:
+        from lerobot.utils.constants import HF_LEROBOT_HOME
+
+        root = HF_LEROBOT_HOME / spec.repo_id
+    if not (Path(root) / "meta" / "info.json").exists():
+        raise FinetuneError(f"--prior.root={root} is not a LeRobotDataset (no meta/info.json)")
+    store = load_transition_store(root, spec.repo_id or "local/prior")
+    unknown = [t for t in store.tasks if t not in tasks]
+    if unknown:
+        raise FinetuneError(f"the prior data has tasks the policy does not know: {'; '.join(unknown)}")
+    missing_keys = [k for k in obs_keys if k not in store.numeric and k not in store.images]
+    if missing_keys:
+        raise FinetuneError(f"the prior data lacks {missing_keys}, which this policy takes as input")
+    return store, [tasks.index(t) for t in store.tasks]
 
 
 def prior_sample(store: TransitionStore, batch_size: int, rng: np.random.Generator, z_dim: int,

@@ -13,9 +13,11 @@
     9      switch direction if the trial succeeded             (practice.ResetFreeRule.next_direction)
    10      AWAC updates on prior + online batches                                       (train)
 
-The paper's baselines are configurations of this loop, not copies of it (``config.METHODS``): a fixed task
-vector per direction instead of CEM (``--method=fixed_task``: Multi-task RL, the oracle, AWAC from scratch
-with ``--from_scratch``), and R3L's perturbation agent running the backward trials (``--method=r3l``, ``r3l.py``).
+The paper's baselines are configurations of this loop, not copies of it: what a method changes (the task
+vectors of line 2, who runs a direction's trials, what else trains) lives beside its own code, called through
+``methods.OnlineMethod``: a fixed task vector per direction instead of CEM (``--method=fixed_task``: Multi-task
+RL, the oracle, AWAC from scratch with ``--from_scratch``), and R3L's perturbation agent running the backward
+trials (``--method=r3l``, ``r3l.py``).
 
 Around it, and kept out of the way: the run's files and resume (``run_state.py``), metrics, summary
 and plots (``metrics.py``), the optional acting-actor variants (``actors.py``), the online dataset
@@ -40,9 +42,9 @@ from ..ownership import folder_lock
 from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, evaluate, evaluation_layouts, rollout
 from ..trial_envs import TrialEnv
 from .actors import ActorVariants
-from .buffer import OnlineBuffer, prior_sample, to_policy_batch
-from .cem import TaskEmbeddingCEM
+from .buffer import OnlineBuffer, load_prior, prior_sample, to_policy_batch
 from .config import FinetuneConfig, FinetuneError
+from .methods import make_method
 from .metrics import MetricsLogger, summary
 from .recorder import TrajectoryRecorder, online_features
 from .run_state import ONLINE_DATA, LoopState, RunDir
@@ -62,10 +64,23 @@ class Finetuner:
             raise
 
     def _set_up(self, cfg: FinetuneConfig, env: TrialEnv | None, eval_env: TrialEnv | None) -> None:
-        from lerobot.policies.factory import make_pre_post_processors
+        """The steps in order; each takes what the ones before it built."""
+        self._claim_run_folder(cfg)  # a second ariel-finetune on it is refused before it touches anything
+        ckpt = self._load_policy()  # line 1
+        self._open_worlds(env, eval_env)
+        self._load_data()
+        saved = self.run_dir.read_loop_state() if self.resuming else {}
+        self._choose_task_vectors(saved)  # line 2
+        self.optimizer = self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
+        self.actors = ActorVariants(self.policy, cfg.actor_ema, cfg.actor_anchor, self._offline_actor, cfg.device)
+        if self.resuming:
+            self._resume(ckpt, saved)
+        else:
+            self.run_dir.start(cfg)
+            self._save_loop_state()  # from here on the run can be resumed
+        self.logger = MetricsLogger(self.run_dir.out, cfg)
 
-        from ..policies.ariel.modeling_ariel import ARIELPolicy
-
+    def _claim_run_folder(self, cfg: FinetuneConfig) -> None:
         if cfg.policy is None or cfg.policy.pretrained_path is None:
             raise FinetuneError("give the offline policy: --policy.path=<checkpoint>/pretrained_model")
         if cfg.policy.type != "ariel":
@@ -73,17 +88,22 @@ class Finetuner:
         if cfg.output_dir is None:
             raise FinetuneError("give --output_dir (where the online data, checkpoints and plots go)")
         self.cfg = cfg
-        # one process per run folder: a second ariel-finetune on it is refused before it touches anything
         self._owner = folder_lock(cfg.output_dir, f"the run folder {cfg.output_dir}").acquire()
         self.run_dir = RunDir(cfg.output_dir)
         self.rule = ResetFreeRule(cfg.external_reset_every)
         self.rng = np.random.default_rng(cfg.seed)
         torch.manual_seed(cfg.seed)
         self.state = LoopState()
-        self.resuming = self._resuming()
-        ckpt = self._ckpt = self.run_dir.last_checkpoint() if self.resuming else None
+        self.resuming = self.run_dir.resuming(cfg.resume)
 
-        # ---- line 1: the offline policy (or the last checkpoint's networks); --policy.* overrides apply
+    def _load_policy(self) -> Path | None:
+        """Line 1: the offline policy (or the last checkpoint's networks), --policy.* overrides applied."""
+        from lerobot.policies.factory import make_pre_post_processors
+
+        from ..policies.ariel.modeling_ariel import ARIELPolicy
+
+        cfg = self.cfg
+        ckpt = self._ckpt = self.run_dir.last_checkpoint() if self.resuming else None
         policy_dir = ckpt / "pretrained_model" if ckpt else Path(cfg.policy.pretrained_path)
         self.policy = ARIELPolicy.from_pretrained(policy_dir, config=cfg.policy).to(cfg.device)
         if cfg.from_scratch and ckpt is None:  # AWAC from scratch: the checkpoint's architecture, fresh weights
@@ -93,15 +113,19 @@ class Finetuner:
         self.z_dim = len(self.tasks)
         self.obs_keys = [*self.policy.state_keys, *([self.policy.camera_key] if self.policy.camera_key else [])]
         self.image_size = self.policy.config.image_size or cfg.env.image_size
+        return ckpt
 
-        # ---- the worlds: evaluation has its own, so the training scene is never disturbed
+    def _open_worlds(self, env: TrialEnv | None, eval_env: TrialEnv | None) -> None:
+        """The training world and the evaluation's own, so the training scene is never disturbed."""
         if env is None:
-            env, eval_env = make_worlds(cfg, _obs_type(self.policy), self.image_size)
+            env, eval_env = make_worlds(self.cfg, _obs_type(self.policy), self.image_size)
         self.env, self.eval_env = env, eval_env
         self.descriptions = {d: self.env.task_description(d) for d in DIRECTIONS}
 
-        # ---- data: prior transitions, the online replay buffer, the online dataset
-        self.prior, self.prior_columns = self._load_prior()
+    def _load_data(self) -> None:
+        """Prior transitions, the online replay buffer, the online dataset."""
+        cfg = self.cfg
+        self.prior, self.prior_columns = load_prior(cfg.prior, cfg.prior_fraction, self.tasks, self.obs_keys)
         target_known = all(self.descriptions[d] in self.tasks for d in DIRECTIONS)
         frac = cfg.prior_fraction if (target_known or not cfg.prior_only_for_known_target) else 0.0
         self.prior_batch = int(round(frac * cfg.batch_size)) if self.prior is not None else 0
@@ -120,30 +144,11 @@ class Finetuner:
             robot_type=getattr(getattr(self.env, "robot", None), "name", SIM_ROBOT_TYPE),  # widowx on the real arm
         )
 
-        # ---- line 2: CEM over z, one mixture per direction (a resumed run loads its saved ones); the
-        # baselines' fixed task vectors instead (--method=fixed_task, r3l)
-        saved = self.run_dir.read_loop_state() if self.resuming else {}
-        if cfg.method == "ariel":
-            self.cem = {d: TaskEmbeddingCEM(d, self.z_dim, cfg.cem, seed=cfg.seed + i)
-                        for i, d in enumerate(DIRECTIONS)}  # fmt: skip
-            if set(saved.get("cem", {})) != set(self.cem):
-                self._init_cem()
-        else:
-            self.cem = self._fixed_task_vectors()
-
-        self.optimizer = self.policy.config.get_optimizer_preset().build(self.policy.get_optim_params())
-        self.perturbation = None  # R3L's second agent runs the backward trials
-        if cfg.method == "r3l":
-            from .r3l import PerturbationController
-
-            self.perturbation = PerturbationController(ARIELPolicy, self.policy.config, cfg.seed, cfg.device)
-        self.actors = ActorVariants(self.policy, cfg.actor_ema, cfg.actor_anchor, self._offline_actor, cfg.device)
-        if self.resuming:
-            self._resume(ckpt, saved)
-        else:
-            self.run_dir.start(cfg)
-            self._save_loop_state()  # from here on the run can be resumed
-        self.logger = MetricsLogger(self.run_dir.out, cfg)
+    def _choose_task_vectors(self, saved: dict) -> None:
+        """Line 2: CEM over z, one mixture per direction (a resumed run loads its saved ones), or a baseline's
+        fixed task vectors (``methods.py``)."""
+        self.method = make_method(self.cfg.method, self)
+        self.cem = self.method.choosers(self, saved.get("cem", {}))
 
     # ---- Algorithm 1 ---------------------------------------------------------------------------
     def run(self, progress: bool = True) -> LoopState:
@@ -220,8 +225,7 @@ class Finetuner:
                "external_reset": reason or "", "reset_cause": cause or "", "interventions": st.interventions,
                "z_task": self.tasks[int(np.argmax(z))]}  # fmt: skip
         st.history.append(row)
-        # R3L alternates forward and perturbation trials whatever their outcome; ARIEL switches on success
-        st.direction = self.rule.next_direction(d, success or self.perturbation is not None)
+        st.direction = self.rule.next_direction(d, success or self.method.alternates)
         st.trial += 1
         return dict(row)
 
@@ -236,9 +240,7 @@ class Finetuner:
         grad_clip = self.policy.config.grad_clip_norm
         columns = self.policy.config.next_observations == "columns"
         for _ in range(steps):
-            # R3L's forward agent learns from its own trials (their task reward); the perturbation agent below
-            where = FORWARD if self.perturbation is not None else None
-            parts = [self.buffer.sample(online_batch, self.rng, where=where)] if online_batch else []
+            parts = [self.buffer.sample(online_batch, self.rng, where=self.method.learns_from)] if online_batch else []
             if self.prior_batch:
                 parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
             raw = to_policy_batch(parts, self.obs_keys, next_columns=columns)
@@ -253,19 +255,10 @@ class Finetuner:
             self.optimizer.step()
             self.policy.update()  # Polyak target critics
             self.actors.after_update()
-            if self.perturbation is not None:
-                info["perturbation_novelty"] = self._train_perturbation()
+            info.update(self.method.after_update(self))
             self.state.updates += 1
         keys = ("critic_loss", "policy_loss", "q1", "advantage", "perturbation_novelty", "calql_penalty")
         return {k: info[k] for k in keys if k in info}
-
-    def _train_perturbation(self) -> float:
-        """One update of R3L's perturbation agent on every online transition, relabelled with its own z."""
-        part = self.buffer.sample(self.cfg.batch_size, self.rng)
-        part[TASK_EMBEDDING] = np.broadcast_to(self.cem[BACKWARD].deployed(), part[TASK_EMBEDDING].shape).copy()
-        columns = self.policy.config.next_observations == "columns"
-        batch = self.pre(to_policy_batch([part], self.obs_keys, next_columns=columns))
-        return self.perturbation.train_step(batch)["perturbation_novelty"]
 
     def evaluate(self, directions: tuple[str, ...] = DIRECTIONS) -> dict:
         """Episodic evaluation of the forward and backward controllers as deployed: each episode's z drawn
@@ -289,8 +282,7 @@ class Finetuner:
         return result
 
     def _controller(self, d: str):
-        """The policy that runs direction ``d``'s trials: R3L's perturbation agent runs the backward ones."""
-        return self.perturbation.policy if (self.perturbation is not None and d == BACKWARD) else self.policy
+        return self.method.controller(self.policy, d)
 
     def _actor(self, z: np.ndarray, explore: bool, policy=None):
         return lambda obs: self.act(obs, z, explore, policy)
@@ -307,17 +299,6 @@ class Finetuner:
         return self.cem[d].deployed()
 
     # ---- set-up --------------------------------------------------------------------------------
-    def _resuming(self) -> bool:
-        cfg, run = self.cfg, self.run_dir
-        if not cfg.resume and run.holds_run():
-            raise FinetuneError(f"{run.out} holds a fine-tuning run: add --resume=true, or choose another output_dir")
-        if cfg.resume and not run.holds_run():
-            if run.holds_online_data():
-                raise FinetuneError(f"{run.out} has online data but no loop state: it is not a run this can resume")
-            # killed in start-up, before the loop state was first written: nothing to resume, start afresh
-            print(f"[ariel-finetune] nothing to resume in {run.out} yet: starting the run", flush=True)
-        return cfg.resume and run.holds_run()
-
     def _frame_shape(self, key: str) -> tuple[int, ...]:
         shape = tuple(self.policy.config.input_features[key].shape)
         if key == self.policy.camera_key:
@@ -325,84 +306,11 @@ class Finetuner:
             return (h, w, c)
         return shape
 
-    def _load_prior(self):
-        from ..replay import load_transition_store
-
-        spec = self.cfg.prior
-        if not spec.given or self.cfg.prior_fraction == 0:
-            return None, []
-        root = spec.root
-        if root is None:
-            from lerobot.utils.constants import HF_LEROBOT_HOME
-
-            root = HF_LEROBOT_HOME / spec.repo_id
-        if not (Path(root) / "meta" / "info.json").exists():
-            raise FinetuneError(f"--prior.root={root} is not a LeRobotDataset (no meta/info.json)")
-        store = load_transition_store(root, spec.repo_id or "local/prior")
-        unknown = [t for t in store.tasks if t not in self.tasks]
-        if unknown:
-            raise FinetuneError(f"the prior data has tasks the policy does not know: {'; '.join(unknown)}")
-        missing_keys = [k for k in self.obs_keys if k not in store.numeric and k not in store.images]
-        if missing_keys:
-            raise FinetuneError(f"the prior data lacks {missing_keys}, which this policy takes as input")
-        return store, [self.tasks.index(t) for t in store.tasks]
-
     def _task_table(self) -> dict:
         registry = getattr(getattr(self.env, "env", None), "registry", None)
         if registry is None:
             return {}
         return {k: v for k, v in registry.to_dict().items() if k in self.descriptions.values()}
-
-    def _init_cem(self) -> None:
-        """Algorithm 1, line 2: q_f, q_b fitted on the prior data's task vectors (or the policy's tasks)."""
-        eye = np.eye(self.z_dim)
-        if self.prior is not None:
-            idx = np.asarray(self.prior_columns)[self.prior.task_index.astype(int)]
-        else:
-            idx = np.arange(self.z_dim)  # no prior data given: every prior task once
-        directions = list(self.policy.config.task_directions) or [None] * self.z_dim
-        for d, q in self.cem.items():
-            sel = idx
-            if self.cfg.cem_init == "direction":
-                if directions[0] is None:
-                    raise FinetuneError("cem_init=direction needs the policy's task_directions (an ariel dataset)")
-                sel = idx[np.asarray([directions[i] == d for i in idx])]
-            q.fit_prior(eye[sel])
-        if self.cfg.demos.given:
-            from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
-
-            meta = LeRobotDatasetMetadata(self.cfg.demos.repo_id or "local/demos", root=self.cfg.demos.root)
-            demo_tasks = list(meta.tasks.index)
-            known = [t for t in demo_tasks if t in self.tasks]
-            if not known:
-                raise FinetuneError(
-                    f"the demos' tasks {demo_tasks} are not among the policy's tasks: train the offline policy on "
-                    "the prior data plus the demos first, so the demos have a task vector"
-                )
-            # demos may hold the reset task too: q_f starts at the forward task's vector
-            start = self.descriptions[FORWARD] if self.descriptions[FORWARD] in known else known[0]
-            self.cem[FORWARD].fit_point(eye[self.tasks.index(start)])
-
-    def _fixed_task_vectors(self) -> dict:
-        """--method=fixed_task: each direction's own task string's one-hot, which must be one of the policy's
-        tasks (reserved offline with --policy.extra_tasks for Multi-task RL; the target's data for the oracle).
-        --method=r3l: the forward one so; the perturbation agent's z is the backward one-hot, or zeros."""
-        from .cem import FixedTaskEmbedding
-
-        out, eye = {}, np.eye(self.z_dim, dtype=np.float32)
-        for d in DIRECTIONS:
-            desc = self.descriptions[d]
-            if desc in self.tasks:
-                out[d] = FixedTaskEmbedding(d, eye[self.tasks.index(desc)])
-            elif d == BACKWARD and self.cfg.method == "r3l":
-                out[d] = FixedTaskEmbedding(d, np.zeros(self.z_dim, np.float32))
-            else:
-                raise FinetuneError(
-                    f"--method={self.cfg.method} fine-tunes the policy's task index for {desc!r}, which it does not "
-                    f"have: train the offline policy with --policy.extra_tasks='[\"{desc}\", ...]' (an index left "
-                    "unused offline, the Multi-task RL baseline) or on data of that task"
-                )
-        return out
 
     def _offline_actor(self):
         """The actor the run started from (on resume the loaded networks are a checkpoint's)."""
@@ -426,7 +334,7 @@ class Finetuner:
         self.recorder.flush()
         blob = {"optimizer": self.optimizer.state_dict(), "torch_rng": torch.get_rng_state(),
                 "trial": self.state.trial, **self.actors.training_state(),
-                **(self.perturbation.state_dict() if self.perturbation is not None else {})}  # fmt: skip
+                **self.method.state_dict()}  # fmt: skip
         ckpt = self.run_dir.write_checkpoint(self.state.trial, self._save_policy, blob)
         self.state.checkpoint_trial = self.state.trial
         self._save_loop_state()
@@ -435,9 +343,8 @@ class Finetuner:
     def _save_policy(self, path: Path) -> None:
         """The acting policy with the found forward/backward embeddings under the target's task strings."""
         cfg = self.policy.config
-        # the found z under each task string (it wins over a one-hot reserved offline); a fixed task index is
-        # its own one-hot: nothing to write
-        if self.cfg.method == "ariel":
+        # the found z under each task string (it wins over a one-hot reserved offline)
+        if self.method.saves_found_z:
             found = {self.descriptions[d]: self.deployed_z(d).tolist() for d in DIRECTIONS}
             cfg.task_embeddings = {**cfg.task_embeddings, **found}
         with self.actors.acting() as policy:
@@ -464,10 +371,7 @@ class Finetuner:
             self.optimizer.load_state_dict(blob["optimizer"])
             torch.set_rng_state(blob["torch_rng"])
             self.actors.load_training_state(blob, ckpt)
-            if self.perturbation is not None:
-                if "perturbation_policy" not in blob:
-                    raise FinetuneError(f"{ckpt} was not written by an R3L run: resume with the run's own --method")
-                self.perturbation.load_state_dict(blob)
+            self.method.load_state_dict(blob, ckpt)
         for d, q in self.cem.items():
             if d in st.cem:
                 try:

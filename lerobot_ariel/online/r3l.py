@@ -12,9 +12,19 @@ Both RND networks are shaped like the policy's encoder with a 5-D output (the pa
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import torch
 from torch import nn
+
+from ..dataset_schema import BACKWARD, FORWARD, TASK_EMBEDDING
+from .buffer import to_policy_batch
+from .config import FinetuneError
+from .methods import FixedTaskMethod
+
+if TYPE_CHECKING:
+    from .finetune import Finetuner
 
 RND_OUT = 5
 
@@ -110,6 +120,45 @@ class PerturbationController:
         self.optimizer.load_state_dict(blob["perturbation_optimizer"])
         self.rnd.load_state_dict(blob["rnd"])
         self.rnd.optimizer.load_state_dict(blob["rnd_optimizer"])
+
+
+class R3LMethod(FixedTaskMethod):
+    """R3L's differences from Algorithm 1: the forward task's one-hot is fine-tuned on its own trials, a perturbation
+    agent runs every other trial (the backward one), and the two alternate whatever the outcome."""
+
+    name = "r3l"
+    alternates = True
+    learns_from = FORWARD  # the forward agent learns from its own trials (their task reward)
+
+    def __init__(self, ft: Finetuner):
+        from ..policies.ariel.modeling_ariel import ARIELPolicy
+
+        self.perturbation = PerturbationController(ARIELPolicy, ft.policy.config, ft.cfg.seed, ft.cfg.device)
+
+    def _one_hot(self, ft: Finetuner, d: str) -> np.ndarray:
+        # the perturbation agent's z: the backward task's one-hot if the policy has it, else zeros
+        if d == BACKWARD and ft.descriptions[d] not in ft.tasks:
+            return np.zeros(ft.z_dim, np.float32)
+        return super()._one_hot(ft, d)
+
+    def controller(self, policy, direction: str):
+        return self.perturbation.policy if direction == BACKWARD else policy
+
+    def after_update(self, ft: Finetuner) -> dict:
+        """One update of the perturbation agent on every online transition, relabelled with its own z."""
+        part = ft.buffer.sample(ft.cfg.batch_size, ft.rng)
+        part[TASK_EMBEDDING] = np.broadcast_to(ft.cem[BACKWARD].deployed(), part[TASK_EMBEDDING].shape).copy()
+        columns = ft.policy.config.next_observations == "columns"
+        batch = ft.pre(to_policy_batch([part], ft.obs_keys, next_columns=columns))
+        return {"perturbation_novelty": self.perturbation.train_step(batch)["perturbation_novelty"]}
+
+    def state_dict(self) -> dict:
+        return self.perturbation.state_dict()
+
+    def load_state_dict(self, blob: dict, ckpt) -> None:
+        if "perturbation_policy" not in blob:
+            raise FinetuneError(f"{ckpt} was not written by an R3L run: resume with the run's own --method")
+        self.perturbation.load_state_dict(blob)
 
 
 def novelty_summary(values: list[float]) -> float:

@@ -64,6 +64,17 @@ class RunDir:
     def holds_online_data(self) -> bool:
         return (self.out / ONLINE_DATA / "meta").exists() or any((self.out / PENDING).glob("*.npz"))
 
+    def resuming(self, resume: bool) -> bool:
+        """Whether this run goes on from the folder's run (``--resume=true``); refuses the cases that lose data."""
+        if not resume and self.holds_run():
+            raise FinetuneError(f"{self.out} holds a fine-tuning run: add --resume=true, or choose another output_dir")
+        if resume and not self.holds_run():
+            if self.holds_online_data():
+                raise FinetuneError(f"{self.out} has online data but no loop state: it is not a run this can resume")
+            # killed in start-up, before the loop state was first written: nothing to resume, start afresh
+            print(f"[ariel-finetune] nothing to resume in {self.out} yet: starting the run", flush=True)
+        return resume and self.holds_run()
+
     def start(self, cfg: FinetuneConfig) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "finetune_config.json").write_text(json.dumps(jsonable(cfg), indent=2))

@@ -38,8 +38,10 @@ class ExperimentConfig:
     scales_file: Path | None = None  # your own scales (the format of configs/experiments/scales.yaml)
     output_dir: Path = Path("outputs/experiments")  # the sweep folder: jobs, logs, reports
     engine: str = "local"  # local: processes on this machine; submitit: a SLURM cluster (see --submitit.*)
-    workers: int = 1  # local jobs at a time (each gets cores / workers threads)
-    max_hours: float | None = None  # stop launching jobs after this, and interrupt running ones (they resume)
+    workers: int = 1  # local jobs at a time (each gets cores / workers threads); under submitit the scheduler's
+    # stop launching jobs after this, and interrupt running ones (they resume); under submitit the driver stops
+    # waiting then, and its queued and running jobs go on (the same command picks them up)
+    max_hours: float | None = None
     seeds: list[int] | None = None  # instead of the experiments' seeds
     targets: list[str] | None = None  # instead of the experiments' targets (your own tasks, say)
     # your own objects, containers and pairs (the format of configs/tasks.yaml, extending the bundled registry):
@@ -57,6 +59,11 @@ class ExperimentConfig:
             raise UsageError("--workers must be at least 1")
         if self.max_hours is not None and self.max_hours <= 0:
             raise UsageError("--max_hours must be positive")
+        if self.engine == "submitit" and self.workers != 1:
+            raise UsageError("--workers is the local engine's: under --engine=submitit the scheduler runs every job "
+                             "whose dependencies are done (give each fewer resources with --submitit.*)")  # fmt: skip
+        if self.engine == "local" and self.submitit != SubmititArgs():
+            raise UsageError("--submitit.* flags are for --engine=submitit: add it, or drop them")
 
 
 def _specs(cfg: ExperimentConfig):
@@ -97,8 +104,8 @@ def experiment_command(cfg: ExperimentConfig) -> int:
         try:
             result = _run(cfg, jobs, root, done)
         except KeyboardInterrupt:  # run_local has stopped its jobs already; each resumes from its folder
-            print(f"\n{PROG}: interrupted; the running jobs were stopped: run the same command again to go on",
-                  file=sys.stderr)  # fmt: skip
+            what = "the submitted jobs go on" if cfg.engine == "submitit" else "the running jobs were stopped"
+            print(f"\n{PROG}: interrupted; {what}: run the same command again to go on", file=sys.stderr)
             return 130
     for spec in specs:
         print(f"report: {write_report(spec, plans[spec.name], root, cfg.scale)}")
@@ -109,7 +116,8 @@ def experiment_command(cfg: ExperimentConfig) -> int:
     if result.skipped:
         print(f"{PROG}: {len(result.skipped)} jobs not run because a job they need failed", file=sys.stderr)
     if result.stopped:
-        print(f"{PROG}: stopped at the time budget ({cfg.max_hours} h); run the same command again to go on")
+        what = "; the submitted jobs go on" if cfg.engine == "submitit" else ""
+        print(f"{PROG}: stopped at the time budget ({cfg.max_hours} h){what}; run the same command again to go on")
         return 3
     return 1 if result.failed else 0
 
@@ -124,9 +132,9 @@ def _run(cfg: ExperimentConfig, jobs, root: Path, done: int):
         bar.set_postfix_str(key.split("/")[-1][:40] + ("" if rc == 0 else " FAILED"))
 
     try:
-        if cfg.engine == "submitit":
-            return run_submitit(jobs, root, cfg.submitit, progress)
         deadline = time.time() + cfg.max_hours * 3600 if cfg.max_hours else None
+        if cfg.engine == "submitit":
+            return run_submitit(jobs, root, cfg.submitit, progress, deadline)
         return run_local(jobs, root, cfg.workers, deadline, progress)
     finally:
         bar.close()
