@@ -389,6 +389,34 @@ def test_scripted_teleop_without_a_sim_fails_in_one_line():
         teleop.get_action()
 
 
+def test_scripted_teleop_labels_the_scene_each_episode_ends_on(sims, tmp_path):
+    """--teleop.labels_path: the sim's stand-in for a person's end-of-episode button. One session (one lerobot-record
+    call, one episode) appends one line: 1 if the task was done in the scene last seen, else 0; a second session
+    numbers on from the file. It needs the success to stay in view (reset_after_success_s=0)."""
+    from lerobot_ariel.teleoperators.ariel_scripted.config_ariel_scripted import ArielScriptedConfigError
+
+    labels = tmp_path / "labels.txt"
+    outcomes = []
+    for episode, steps in enumerate((60, 2)):  # the noiseless policy finishes within 60 steps, not within 2
+        robot = sims(task="duck_in_bowl", reset_after_success_s=0, limits=WidowXLimits(**ENV_LIKE))
+        robot.external_reset(seed=episode)
+        teleop = ArielScripted(ArielScriptedConfig(noise=0.0, labels_path=labels))
+        teleop.connect()
+        for _ in range(steps):
+            robot.send_action(teleop.get_action())
+        outcomes.append(robot.success())
+        robot.disconnect()  # lerobot-record disconnects the robot before the teleoperator
+        teleop.disconnect()
+    assert outcomes == [True, False]
+    lines = [ln for ln in labels.read_text().splitlines() if not ln.startswith("#")]
+    assert lines == ["0 1", "1 0"]
+    robot = sims(task="duck_in_bowl")  # the default: a success is replaced by a new layout after 1 s
+    teleop = ArielScripted(ArielScriptedConfig(labels_path=tmp_path / "other.txt"))
+    with pytest.raises(ArielScriptedConfigError, match="reset_after_success_s=0"):
+        teleop.connect()  # finds the sim at once here; under lerobot-record, at the first action
+        teleop.get_action()
+
+
 # ---- 3. lerobot-record ---------------------------------------------------------------------------------
 RECORD_SECONDS: dict[str, float] = {}
 

@@ -10,6 +10,10 @@ lerobot-record connects the teleoperator before the robot, so the sim is looked 
 ``get_action()`` (``WidowXSim.connected(robot_id)``) if it was not there at ``connect()``. The plan (the
 policy's phase machine and drop point) restarts whenever the sim lays out a new scene (its env's
 ``external_resets`` counter moves), switches task, or is a different sim.
+
+With ``--teleop.labels_path=FILE`` it also labels the episode, as a person would with a button: whether the task was
+done in the scene as last seen before the episode's end, written at disconnect (one episode per lerobot-record
+call; see the config). lerobot-record disconnects the robot first, so the success is read at every action.
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnected
 from ...dataset_schema import ROBOT_ACTION_NAMES
 from ...robots.widowx_sim import WidowXSim, WidowXSimNotFoundError
 from ...scripted import ScriptedPickPlacePolicy, ScriptedSettings
-from .config_ariel_scripted import ArielScriptedConfig
+from ..labels import LabelFile
+from .config_ariel_scripted import ArielScriptedConfig, ArielScriptedConfigError
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +52,10 @@ class ArielScripted(Teleoperator):
         self.plans = 0
         self._connected = False
         self._scene_key: tuple | None = None  # (env, external resets, task) the current plan was made for
+        self.labels = (
+            LabelFile(self.name, config.labels_path, _labels_in(config.labels_path)) if config.labels_path else None
+        )
+        self._success: bool | None = None  # the task done in the scene as last seen (None: no action yet)
 
     @property
     def action_features(self) -> dict:
@@ -86,14 +95,23 @@ class ArielScripted(Teleoperator):
         if not self._connected:
             raise DeviceNotConnectedError(f"{self} is not connected")
         self._connected = False
+        if self.labels is not None and self._success is not None:
+            self.labels.open()
+            self.labels.add(self._success)
         self.sim = self.policy = None
         self._scene_key = None
+        self._success = None
 
     def _bind(self) -> WidowXSim:
         """The sim to drive, found again if the one we had has disconnected."""
         if self.sim is None or not self.sim.is_connected:
             self.sim = WidowXSim.connected(self.config.robot_id)
             self.policy = None
+            if self.labels is not None and self.sim.config.reset_after_success_s > 0:
+                raise ArielScriptedConfigError(
+                    "--teleop.labels_path labels the scene an episode ends on: give --robot.reset_after_success_s=0, "
+                    "so a success is not replaced by a new layout before the end"
+                )
         if self.policy is None or self.policy.env is not self.sim.env:
             settings = ScriptedSettings(noise=self.config.noise, align_yaw=self.config.align_yaw)
             self.policy = ScriptedPickPlacePolicy(self.sim.env, settings, seed=self.config.seed)
@@ -111,4 +129,14 @@ class ArielScripted(Teleoperator):
             self._scene_key = key
             self.plans += 1
         action = self.policy()
+        self._success = sim.success()
         return {name: float(v) for name, v in zip(ROBOT_ACTION_NAMES, action, strict=True)}
+
+
+def _labels_in(path) -> int:
+    """How many episodes ``path`` labels already (its next episode's index): one label per recorded episode."""
+    try:
+        lines = [ln for ln in open(path).read().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    except FileNotFoundError:
+        return 0
+    return len(lines)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from lerobot.teleoperators.config import TeleoperatorConfig
 
@@ -29,6 +30,13 @@ class ArielScriptedConfig(TeleoperatorConfig):
     # Turn the gripper to close across the object's narrow side (ariel-collect's default); False: the
     # paper's scripted policy, which never turns it
     align_yaw: bool = True
+    # The sim's stand-in for a person's end-of-episode label: at disconnect, append whether the task was done
+    # in the scene the episode ended on, ``EPISODE LABEL``, to this file (the human teleoperators' format, which
+    # ``ariel-dataset label-rewards --labels`` reads). lerobot-record tells a teleoperator nothing of episode
+    # boundaries, so record one episode per call (--dataset.num_episodes=1, then --resume=true to add the next)
+    # with --robot.reset_after_success_s=0 (a success stays in view until the end). Episodes are numbered on
+    # from the labels already in the file.
+    labels_path: Path | None = None
 
     def __post_init__(self):
         if self.noise < 0:
