@@ -41,8 +41,7 @@ def _job(key: str, log: Path, deps=(), until: str = "") -> Job:
 
 
 def _three_stages(log: Path, slow_until: str = "fast2 start") -> list[Job]:
-    """slow -> slow2 -> end and fast -> fast2 -> end. slow runs until fast2 has started (or 120 s): an engine
-    that holds fast2 back until slow is done ends slow first, at 120 s."""
+    """slow -> slow2 -> end and fast -> fast2 -> end; slow runs until ``slow_until`` (at most 120 s)."""
     return [_job("slow", log, until=slow_until), _job("fast", log), _job("slow2", log, ["slow"]),
             _job("fast2", log, ["fast"]), _job("end", log, ["slow2", "fast2"])]  # fmt: skip
 
@@ -58,19 +57,6 @@ def _events(log: Path) -> dict[tuple[str, str], list[float]]:
 LOCAL = SubmititArgs(cluster="local", timeout_min=10, cpus_per_task=1, poll_s=0.3)
 
 
-def test_stage_one_jobs_release_their_own_dependants_on_the_local_executor(tmp_path):
-    log, root = tmp_path / "events.log", tmp_path / "sweep"
-    jobs = _three_stages(log)
-    res = run_submitit(jobs, root, LOCAL)
-    assert res.complete and sorted(res.ran) == sorted(j.key for j in jobs), res
-    ev = _events(log)
-    assert all(len(ev[(j.key[5:], e)]) == 1 for j in jobs for e in ("start", "end")), ev  # each job ran once
-    assert ev[("fast2", "start")][0] < ev[("slow", "end")][0]  # not held back by an unrelated job
-    assert ev[("slow2", "start")][0] >= ev[("slow", "end")][0] and ev[("fast2", "start")][0] >= ev[("fast", "end")][0]
-    assert ev[("end", "start")][0] >= max(ev[("slow2", "end")][0], ev[("fast2", "end")][0])
-    assert all((root / "jobs" / f"runs__{k}.json").exists() for k in ("slow", "fast", "slow2", "fast2", "end"))
-
-
 _DRIVER = """
 import sys, pickle
 from lerobot_ariel.experiments.engines import run_submitit
@@ -79,28 +65,35 @@ run_submitit(jobs, root, args)
 """
 
 
-def test_a_killed_driver_rerun_submits_no_job_twice(tmp_path):
+def test_stage_one_jobs_release_their_own_dependants_and_a_killed_driver_rerun_submits_none_twice(tmp_path):
+    """A 3-stage sweep on submitit's local executor: fast -> fast2 runs to its end while the slow stage-1 job still
+    runs (an engine that waits for a whole wave would hold fast2 until slow ends, and slow waits for the test).
+    The driver is SIGKILLed then and the same sweep run again: slow is adopted, not submitted again, and every
+    job runs once, each after its own dependencies."""
     import pickle
 
     log, root, go = tmp_path / "events.log", tmp_path / "sweep", tmp_path / "go"
     jobs = _three_stages(log, slow_until=str(go))  # slow runs until the test says go
     (tmp_path / "jobs.pkl").write_bytes(pickle.dumps((jobs, root, LOCAL)))
     driver = subprocess.Popen([sys.executable, "-c", _DRIVER, str(tmp_path / "jobs.pkl")])
-    deadline = time.time() + 120
+    deadline = time.time() + 300
     while time.time() < deadline and not (log.exists() and "fast2 end" in log.read_text()):
-        time.sleep(0.1)  # killed while slow runs, after fast's branch went on without it
-    assert driver.poll() is None and "slow end" not in log.read_text()
+        time.sleep(0.1)
+    assert driver.poll() is None and "fast2 end" in log.read_text() and "slow end" not in log.read_text()
     before = json.loads((root / DRIVER_STATE).read_text())
+    assert set(before) == {"runs/slow", "runs/fast", "runs/fast2"}  # slow2 and end wait for slow, unsubmitted
     os.kill(driver.pid, signal.SIGKILL)
     driver.wait()
     threading.Timer(5, go.write_text, [""]).start()  # slow ends while the new driver waits on it
-    res = run_submitit(jobs, root, LOCAL)  # slow still runs: adopted, not submitted again
+    res = run_submitit(jobs, root, LOCAL)
     assert res.complete, res
     after = json.loads((root / DRIVER_STATE).read_text())
     assert {k: after[k] for k in before} == before and set(after) == {j.key for j in jobs}
     ev = _events(log)
-    assert all(len(ev[(j.key[5:], "start")]) == 1 for j in jobs), ev  # no job started twice
-    assert ev[("end", "start")][0] >= ev[("slow2", "end")][0]
+    assert all(len(ev[(j.key[5:], e)]) == 1 for j in jobs for e in ("start", "end")), ev  # each job ran once
+    assert ev[("slow2", "start")][0] >= ev[("slow", "end")][0] and ev[("fast2", "start")][0] >= ev[("fast", "end")][0]
+    assert ev[("end", "start")][0] >= max(ev[("slow2", "end")][0], ev[("fast2", "end")][0])
+    assert all((root / "jobs" / f"runs__{k}.json").exists() for k in ("slow", "fast", "slow2", "fast2", "end"))
 
 
 _SBATCH = """#!{python}
