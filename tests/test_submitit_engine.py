@@ -17,7 +17,7 @@ import pytest
 
 pytest.importorskip("submitit")
 
-from lerobot_ariel.experiments.engines import DRIVER_STATE, SubmititArgs, run_submitit  # noqa: E402
+from lerobot_ariel.experiments.engines import DRIVER_STATE, RunAndMark, SubmititArgs, run_submitit  # noqa: E402
 from lerobot_ariel.experiments.plan import Job  # noqa: E402
 
 pytestmark = pytest.mark.timeout(600)
@@ -107,9 +107,16 @@ print(f"Submitted batch job {{n}}")
 _SQUEUE = """#!{python}
 import sys, pathlib
 spool = pathlib.Path({spool!r})
-job = sys.argv[sys.argv.index("--jobs") + 1]
-if (spool / f"{{job}}.sh").exists() and not (spool / f"{{job}}.gone").exists():
-    print("PENDING")
+queued = [p for p in spool.glob("*.sh") if not p.with_suffix(".gone").exists()]
+if "--jobs" in sys.argv:
+    if spool / (sys.argv[sys.argv.index("--jobs") + 1] + ".sh") in queued:
+        print("PENDING")
+else:  # --name=<a,b,...> --format=%j %i
+    names = next(a for a in sys.argv if a.startswith("--name=")).split("=", 1)[1].split(",")
+    for p in queued:
+        name = [ln.split("=", 1)[1] for ln in p.read_text().splitlines() if ln.startswith("#SBATCH --job-name=")]
+        if name and name[0] in names:
+            print(name[0], p.stem)
 """
 
 
@@ -157,6 +164,44 @@ def test_slurm_gets_every_job_once_with_afterok_and_a_rerun_adopts_the_queue(tmp
     scripts = {int(p.stem): p.read_text() for p in fake_slurm.glob("*.sh")}
     assert len(scripts) == 6 and _dependency(scripts[max(scripts)]) is None
     assert json.loads((root / DRIVER_STATE).read_text())["runs/fast"] == str(max(scripts))
+    # a driver killed after submitting "slow2" but before writing its id down: the rerun finds it by its job
+    # name in the queue and submits nothing
+    state = json.loads((root / DRIVER_STATE).read_text())
+    del state["runs/slow2"]
+    (root / DRIVER_STATE).write_text(json.dumps(state))
+    res = run_submitit(jobs, root, args, deadline=time.time() + 1)
+    assert len(list(fake_slurm.glob("*.sh"))) == 6
+    assert json.loads((root / DRIVER_STATE).read_text())["runs/slow2"] == sid["slow2"]
+
+
+def test_a_job_submitted_twice_runs_once(tmp_path):
+    """The second copy of a job (a driver killed before it wrote the first one's id down, then rerun) waits for
+    the first and finds it done."""
+    log, root = tmp_path / "events.log", tmp_path / "sweep"
+    job = _job("once", log, until=str(tmp_path / "go"))
+    copies = [threading.Thread(target=RunAndMark(root, job, 1)) for _ in range(2)]
+    for t in copies:
+        t.start()
+    time.sleep(1.5)
+    (tmp_path / "go").write_text("")
+    for t in copies:
+        t.join(60)
+    assert [ln.split()[1] for ln in log.read_text().splitlines()] == ["start", "end"]
+    assert (root / "jobs" / "runs__once.json").exists()
+
+
+def test_slurm_off_a_slurm_node_is_a_one_line_error(tmp_path, fake_slurm, monkeypatch):
+    from lerobot_ariel.experiments.plan import ExperimentError
+
+    jobs, root = _three_stages(tmp_path / "events.log"), tmp_path / "sweep"
+    (root / "submitit").mkdir(parents=True)
+    (root / DRIVER_STATE).write_text(json.dumps({"runs/slow": "7"}))
+    bin_dir = tmp_path / "bin"
+    for missing in ("squeue", "srun"):  # a rerun asks squeue about the earlier driver's jobs; submitit needs srun
+        (bin_dir / missing).rename(bin_dir / f"{missing}.off")
+        with pytest.raises(ExperimentError, match=r"needs SLURM's commands \(srun, sbatch, squeue\) on PATH"):
+            run_submitit(jobs, root, SubmititArgs(cluster="slurm"))
+        (bin_dir / f"{missing}.off").rename(bin_dir / missing)
 
 
 def test_engine_flags_work_under_every_engine_or_are_refused_in_one_line(tmp_path):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..dataset_txn import atomic_write_text
-from .plan import Job
+from .plan import ExperimentError, Job
 
 DONE = "job_done.json"
 
@@ -231,21 +231,67 @@ class RunAndMark:
         self.root, self.job, self.threads = root, job, threads
 
     def __call__(self) -> None:
-        argv = command_for(self.root, self.job)
-        if argv is None:
-            mark_done(self.root, self.job, 0.0, self.job.argv)
-            return
-        self.job.folder(self.root).parent.mkdir(parents=True, exist_ok=True)
-        log = log_path(self.root, self.job)
-        log.parent.mkdir(parents=True, exist_ok=True)
-        start = time.time()
-        with open(log, "a") as fh:
-            fh.write(f"$ {' '.join(argv)}\n")
-            fh.flush()
-            rc = subprocess.run(argv, stdout=fh, stderr=subprocess.STDOUT, env=_env(self.threads)).returncode
-        if rc != 0:
-            raise RuntimeError(f"{self.job.key} exited with status {rc}: see {log}")
-        mark_done(self.root, self.job, time.time() - start, argv)
+        import fcntl
+
+        # A driver killed between submitting a job and writing its id down submits it again when rerun; the
+        # second copy waits here for the first and then finds it done, so the job never runs twice at once.
+        lock = marker(self.root, self.job).with_suffix(".lock")
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        with open(lock, "a") as held:
+            try:
+                fcntl.flock(held, fcntl.LOCK_EX)
+            except OSError:  # a shared file system without locks: the scheduler's job names still guard it
+                pass
+            if is_done(self.root, self.job):
+                return
+            argv = command_for(self.root, self.job)
+            if argv is None:
+                mark_done(self.root, self.job, 0.0, self.job.argv)
+                return
+            self.job.folder(self.root).parent.mkdir(parents=True, exist_ok=True)
+            log = log_path(self.root, self.job)
+            log.parent.mkdir(parents=True, exist_ok=True)
+            start = time.time()
+            with open(log, "a") as fh:
+                fh.write(f"$ {' '.join(argv)}\n")
+                fh.flush()
+                rc = subprocess.run(argv, stdout=fh, stderr=subprocess.STDOUT, env=_env(self.threads)).returncode
+            if rc != 0:
+                raise RuntimeError(f"{self.job.key} exited with status {rc}: see {log}")
+            mark_done(self.root, self.job, time.time() - start, argv)
+
+
+def slurm_name(root: Path, job: Job) -> str:
+    """The SLURM job name of ``job`` in the sweep at ``root``: unique per sweep and job, so a rerun finds a job
+    an earlier driver submitted but was killed before writing its id down."""
+    import hashlib
+
+    return "ariel-" + hashlib.sha1(f"{root.resolve()}\0{job.key}".encode()).hexdigest()[:16]
+
+
+_NO_SLURM = ("--submitit.cluster=slurm needs SLURM's commands (srun, sbatch, squeue) on PATH: run it on a SLURM "
+             "login node, or use --submitit.cluster=local")
+
+
+def _squeue(*args: str) -> str:
+    try:
+        out = subprocess.run(["squeue", "--noheader", *args], capture_output=True, text=True)
+    except FileNotFoundError:
+        raise ExperimentError(_NO_SLURM) from None
+    return out.stdout if out.returncode == 0 else ""
+
+
+def _queued_by_name(root: Path, jobs: list[Job]) -> dict[str, str]:
+    """key -> id of each of ``jobs`` queued or running on SLURM under its ``slurm_name``."""
+    names = {slurm_name(root, j): j.key for j in jobs}
+    if not names:
+        return {}
+    found = {}
+    for line in _squeue(f"--name={','.join(names)}", "--format=%j %i").splitlines():
+        parts = line.split()
+        if len(parts) == 2 and parts[0] in names:
+            found[names[parts[0]]] = parts[1]
+    return found
 
 
 def _alive(cluster: str, job_id: str) -> bool:
@@ -256,8 +302,7 @@ def _alive(cluster: str, job_id: str) -> bool:
         except (OSError, ValueError):
             return False
         return b"submitit" in cmdline
-    out = subprocess.run(["squeue", "--noheader", "--jobs", job_id, "--format=%T"], capture_output=True, text=True)
-    return out.returncode == 0 and bool(out.stdout.strip())
+    return bool(_squeue("--jobs", job_id, "--format=%T").strip())
 
 
 def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
@@ -271,10 +316,13 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
     try:
         import submitit
     except ImportError as e:
-        raise RuntimeError("--engine=submitit needs submitit: pip install 'lerobot_policy_ariel[cluster]'") from e
+        raise ExperimentError("--engine=submitit needs submitit: pip install 'lerobot_policy_ariel[cluster]'") from e
     res = SweepResult()
     native = args.cluster == "slurm"  # the scheduler holds a job until its dependencies succeed
-    executor = submitit.AutoExecutor(folder=str(root / "submitit" / "%j"), cluster=args.cluster)
+    try:
+        executor = submitit.AutoExecutor(folder=str(root / "submitit" / "%j"), cluster=args.cluster)
+    except RuntimeError:  # submitit's own: no srun on PATH
+        raise ExperimentError(_NO_SLURM) from None
     params = {"timeout_min": args.timeout_min, "cpus_per_task": args.cpus_per_task, "mem_gb": args.mem_gb,
               "name": "ariel-experiment"}  # fmt: skip
     if native:
@@ -295,6 +343,13 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
             live[j.key] = submitted[j.key]
         else:
             pending.append(j.key)
+    if native and pending:  # submitted by a driver killed before it wrote their ids down
+        adopted = _queued_by_name(root, [by_key[k] for k in pending])
+        for key, found in adopted.items():
+            live[key] = submitted[key] = found
+            pending.remove(key)
+        if adopted:
+            atomic_write_text(state_path, json.dumps(submitted, indent=1))
 
     def job_id(key: str) -> str:
         return live[key] if isinstance(live[key], str) else live[key].job_id
@@ -314,7 +369,7 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
             after = [job_id(d) for d in deps if d in live]
             if native:  # a dependency that fails cancels its dependants instead of leaving them queued forever
                 extra = {"dependency": f"afterok:{':'.join(after)}", "kill-on-invalid-dep": "yes"} if after else {}
-                executor.update_parameters(slurm_additional_parameters=extra)
+                executor.update_parameters(slurm_additional_parameters=extra, name=slurm_name(root, by_key[key]))
             live[key] = executor.submit(RunAndMark(root, by_key[key], args.cpus_per_task))
             pending.remove(key)
             submitted[key] = live[key].job_id
