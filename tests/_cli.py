@@ -9,9 +9,29 @@ import tempfile
 from pathlib import Path
 
 
-def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None, timeout: int = 900):
+def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None, timeout: int = 900,
+            cwd: str | Path | None = None, cold: bool = False) -> subprocess.CompletedProcess:  # fmt: skip
+    """The installed console script ``name`` run as a process of its own. Forked warm (``run_cli_warm``) unless
+    ``cold``, or an environment other than the warm server's is asked for (``env``, or os.environ changed since
+    the server started: what a command reads at import must see it). A cold run is what a user's shell starts:
+    the tests that check what a command prints at import (tests/test_clean_output.py, the quickstart, the
+    CLI's flag listing) run cold."""
+    if not cold and env is None and _warm_env_is(os.environ):
+        return run_cli_warm(name, *args, stdin=stdin, timeout=timeout, cwd=cwd)
     exe = str(Path(sys.executable).with_name(name))
-    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=timeout, input=stdin, env=env)
+    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=timeout, input=stdin,
+                          env=env, cwd=cwd)  # fmt: skip
+
+
+_WARM_ENV: dict | None = None  # os.environ when the warm server started (it keeps that environment)
+
+
+def _comparable(environ) -> dict:
+    return {k: v for k, v in environ.items() if k != "PYTEST_CURRENT_TEST"}  # pytest sets it at every test
+
+
+def _warm_env_is(environ) -> bool:
+    return _WARM_ENV is None or _comparable(environ) == _WARM_ENV
 
 
 def run_cli_group(name: str, *args, env: dict | None = None, timeout: int = 900) -> subprocess.CompletedProcess:
@@ -55,10 +75,12 @@ _WARM_MODULES = [
 ]  # fmt: skip
 
 
-def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | None) -> None:
+def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | None, cwd: str | None) -> None:
     """In the forked process: the console script's own wrapper, ``sys.exit(main())``, on these fds and argv."""
     from importlib.metadata import entry_points
 
+    if cwd is not None:
+        os.chdir(cwd)
     for fd, path, flags in ((1, out, os.O_WRONLY), (2, err, os.O_WRONLY), (0, stdin, os.O_RDONLY)):
         if path is not None:
             os.dup2(os.open(path, flags), fd)
@@ -76,14 +98,18 @@ def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | Non
     sys.exit(code)
 
 
-def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600) -> subprocess.CompletedProcess:
+def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600,
+                 cwd: str | Path | None = None) -> subprocess.CompletedProcess:  # fmt: skip
     """``run_cli`` for the many short runs of error tests: the command still runs in a process of its own (its
     exit status, stdout, stderr, its own module state), forked from a server that has imported the package
     once (multiprocessing's forkserver, which runs no torch op before forking, so the fork is safe). What
     happens at import, warnings included, is not seen here: every command has cold runs in its other tests.
     The server's environment is the test process's when it started: a test that changes it uses run_cli."""
+    global _WARM_ENV
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(_WARM_MODULES)
+    if _WARM_ENV is None:
+        _WARM_ENV = _comparable(os.environ)
     with tempfile.TemporaryDirectory(prefix="ariel-warm-") as tmp:
         out, err = os.path.join(tmp, "out"), os.path.join(tmp, "err")
         for path in (out, err):
@@ -92,7 +118,8 @@ def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600)
         if stdin is not None:
             stdin_path = os.path.join(tmp, "in")
             Path(stdin_path).write_text(stdin)
-        proc = ctx.Process(target=_warm_child, args=(name, [str(a) for a in args], out, err, stdin_path))
+        proc = ctx.Process(target=_warm_child,
+                           args=(name, [str(a) for a in args], out, err, stdin_path, None if cwd is None else str(cwd)))
         proc.start()
         proc.join(timeout)
         if proc.exitcode is None:

@@ -102,6 +102,10 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         assert (config["policy"]["advantage"], config["explore"]) == (advantage, explore), method
     assert (configs["rlpd_duck_in_box_seed0"]["policy"]["advantage"], configs["rlpd_duck_in_box_seed0"]["explore"]) \
         == ("td", False)  # the default's, under the RLPD critics
+    # rlpd_cpu's training is rlpd's (the same flags), trained once
+    assert configs["rlpd_cpu_duck_in_box_seed0"]["policy"]["pretrained_path"] == \
+        configs["rlpd_duck_in_box_seed0"]["policy"]["pretrained_path"]  # fmt: skip
+    assert not list(root.glob("offline/prior_rlpd_cpu-*"))
     for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
         policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
         assert f"offline/prior_{name}-" in str(policy)
@@ -134,17 +138,31 @@ def test_submitit_engine_goes_on_from_the_local_engines_folder(sweep, tmp_path):
     assert _loop_trials(run) == 4 and (run / "summary.json").exists()
 
 
+def _seed(root: Path, sweep_root: Path, *stages: str) -> None:
+    """``root`` given the module sweep's prior data (``data``) and prior policy (``offline``) with their done
+    markers, so a test's own sweep starts at the stage it is about (the same flags plan the same keys)."""
+    import shutil
+
+    for stage in stages:
+        for src in sweep_root.glob(f"{stage}/prior-*"):
+            shutil.copytree(src, root / stage / src.name)
+            marker = sweep_root / "jobs" / f"{stage}__{src.name}.json"
+            (root / "jobs").mkdir(parents=True, exist_ok=True)
+            shutil.copy2(marker, root / "jobs" / marker.name)
+
+
 def _start(args):
     exe = str(Path(sys.executable).with_name("ariel-experiment"))
     return subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
 @pytest.mark.parametrize("when", ["collect", "train", "finetune"])
-def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
+def test_a_killed_sweep_resumes_and_finishes_every_job_once(sweep, tmp_path, when):
     """Killed while ariel-collect writes, while lerobot-train runs (from its output folder's first file to
     its checkpoint), or Ctrl-C while ariel-finetune writes trials (a SIGKILL there is kill_harness.py's): the same
-    command finishes every job once."""
+    command finishes every job once. The stages before the one killed are the module sweep's."""
     root = tmp_path / "out"
+    _seed(root, sweep[0], *{"collect": (), "train": ("data",), "finetune": ("data", "offline")}[when])
     args = ["--experiment=limited_resets", *TOY, "--methods=[ariel]", f"--output_dir={root}"]
     proc, deadline = _start(args), time.time() + 600
     while time.time() < deadline and proc.poll() is None:
@@ -173,10 +191,11 @@ def test_a_killed_sweep_resumes_and_finishes_every_job_once(tmp_path, when):
     assert LeRobotDatasetMetadata("local/x", root=run / "online_data").total_episodes == 4  # none twice, none lost
 
 
-def test_time_budget_stops_and_the_same_command_goes_on(tmp_path):
+def test_time_budget_stops_and_the_same_command_goes_on(sweep, tmp_path):
     root = tmp_path / "out"
+    _seed(root, sweep[0], "data", "offline")  # one job left: the run
     args = ["--experiment=backward_controller", *TOY, f"--output_dir={root}"]
-    res = run_cli("ariel-experiment", *args, "--max_hours=0.003", timeout=600)  # ~11 s: inside the first job
+    res = run_cli("ariel-experiment", *args, "--max_hours=0.001", timeout=600)  # 3.6 s: inside the run's start-up
     assert res.returncode == 3 and "run the same command again to go on" in res.stdout, res.stdout + res.stderr
     res = run_cli("ariel-experiment", *args, timeout=900)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]

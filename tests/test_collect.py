@@ -2,21 +2,17 @@
 
 import json
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny, run_cli_warm
+from _cli import collect_tiny, run_cli, run_cli_warm
 
 from lerobot_ariel.collect import CollectionConfig, PairLog, collect_pair
 from lerobot_ariel.task_table import read_task_table
 
 
 def _cli(*args, cwd=None):
-    exe = str(Path(sys.executable).with_name("ariel-collect"))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=900, cwd=cwd)
+    return run_cli("ariel-collect", *args, cwd=cwd)
 
 
 class _RecordingDataset:

@@ -2,21 +2,18 @@
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from _cli import collect_tiny, run_cli_warm, tree_state
+from _cli import collect_tiny, run_cli, run_cli_warm, tree_state
 
 from lerobot_ariel.task_table import TASK_TABLE_FILE
 
 
 def _tool(*args):
-    exe = str(Path(sys.executable).with_name("ariel-dataset"))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+    return run_cli("ariel-dataset", *args, timeout=600)
 
 
 def _tool_warm(*args):

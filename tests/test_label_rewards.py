@@ -1,19 +1,15 @@
 """label-rewards: recorded demos without rewards get sparse rewards from per-episode labels."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-from _cli import run_cli_warm
+from _cli import run_cli, run_cli_warm
 
 
 def _tool(*args, stdin=None):
-    exe = str(Path(sys.executable).with_name("ariel-dataset"))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600, input=stdin)
+    return run_cli("ariel-dataset", *args, stdin=stdin, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -1,18 +1,15 @@
 """merge: prior data plus demos into one dataset, features aligned, tasks preserved."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import collect_tiny, run_cli_warm
+from _cli import collect_tiny, run_cli, run_cli_warm
 
 
 def _run(name, *args):
-    exe = str(Path(sys.executable).with_name(name))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+    return run_cli(name, *args, timeout=600)
 
 
 def _demos(root: Path, fps: int = 24, robot_type: str = "widowx_sim"):

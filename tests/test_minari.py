@@ -1,13 +1,11 @@
 """convert-minari: a Minari dataset built here with Minari's own API -> LeRobotDataset."""
 
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from _cli import run_cli
 
 import lerobot_ariel  # noqa: F401
 
@@ -15,8 +13,7 @@ minari = pytest.importorskip("minari", reason="Minari is part of the dev extra")
 
 
 def _tool(*args, env=None):
-    exe = str(Path(sys.executable).with_name("ariel-dataset"))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600, env=env)
+    return run_cli("ariel-dataset", *args, env=env, timeout=600)
 
 
 @pytest.fixture

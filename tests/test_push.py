@@ -54,11 +54,11 @@ def test_push_uploads_the_dataset_with_a_task_card(collected, monkeypatch):
 
 
 def test_push_cli_errors(collected):
-    exe = str(Path(sys.executable).with_name("ariel-dataset"))
-    res = subprocess.run(
-        [exe, "push", f"--dataset.root={collected}", "--dataset.repo_id=local/x"], capture_output=True, text=True
-    )
+    from _cli import run_cli
+
+    res = run_cli("ariel-dataset", "push", f"--dataset.root={collected}", "--dataset.repo_id=local/x")
     assert res.returncode == 2 and "must be a Hub id" in res.stderr
+    exe = str(Path(sys.executable).with_name("ariel-dataset"))
     offline = {**__import__("os").environ, "HF_HUB_OFFLINE": "1"}
     res = subprocess.run([exe, "push", f"--dataset.root={collected}", "--dataset.repo_id=someone/x"],
                          capture_output=True, text=True, env=offline)  # fmt: skip

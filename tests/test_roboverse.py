@@ -1,12 +1,9 @@
 """convert-roboverse: a file in the original code's format -> LeRobotDataset, and its bad inputs."""
 
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from _cli import run_cli_warm
+from _cli import run_cli, run_cli_warm
 
 
 def _traj(rng, n=5, task_idx=0, size=48):
@@ -33,8 +30,7 @@ def _save(path, trajs):
 
 
 def _tool(*args):
-    exe = str(Path(sys.executable).with_name("ariel-dataset"))
-    return subprocess.run([exe, *args], capture_output=True, text=True, timeout=600)
+    return run_cli("ariel-dataset", *args, timeout=600)
 
 
 def _tool_warm(*args):

@@ -274,6 +274,11 @@ class Planner:
         if extra_tasks:
             flags.append(f"--policy.extra_tasks={json.dumps(extra_tasks)}")
         key = _key("offline", name, {"data": data.key, "flags": [recipe, settings, extra_tasks]})
+        # two methods with one training (rlpd and rlpd_cpu differ online only) train once: the first name planned
+        # or started on this folder keeps it
+        key = self._same_training(key)
+        if key in self.jobs:
+            return self.jobs[key]
         out = self.root / key
         steps = settings.get("steps")
         argv = [
@@ -304,6 +309,16 @@ class Planner:
                 },
             )
         )
+
+    def _same_training(self, key: str) -> str:
+        """The key of a training identical to ``key``'s (the same data and flags, so the same digest) planned or
+        started under another name, by this command or an earlier one on this folder; else ``key``."""
+        digest = key.rsplit("-", 1)[1]
+        planned = [k for k, j in self.jobs.items() if j.stage == "train" and k.endswith(f"-{digest}")]
+        if planned:
+            return planned[0]
+        started = sorted(p.name for p in (self.root / "offline").glob(f"*-{digest}") if p.is_dir())
+        return key if not started or key.split("/", 1)[1] in started else f"offline/{started[0]}"
 
     def offline_policy(
         self, kind: str, target: str, targets: list[str], data: str = "", train: tuple[str, dict] | None = None
