@@ -85,19 +85,3 @@ def offline_reserved(offline, tmp_path_factory):
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
     return data, out / "checkpoints" / "last" / "pretrained_model"
-
-
-# The longest test files first (their seconds on 2 cores in `bash .ci/run --durations`, 2026-12-21): pytest-xdist
-# hands each worker one file at a time, so a long file handed out last is the whole suite's tail. .ci/test turns
-# off xdist's own order (most tests first), which put the two-test kill harness and the quickstart last.
-_LONGEST_FIRST = [
-    "test_ariel_experiment.py", "test_ariel_train_eval.py", "test_kill_harness.py", "test_benchmarks.py",
-    "test_robot_finetune.py", "test_widowx_robot.py", "test_experiments.py", "test_quickstart.py", "test_cli.py",
-    "test_widowx_sim_robot.py", "test_robot_demos.py", "test_submitit_engine.py", "test_fault_harness.py",
-    "test_lerobot_edit_dataset.py", "test_registry.py", "test_finetune_loop.py", "test_collect.py",
-]  # fmt: skip
-
-
-def pytest_collection_modifyitems(items):
-    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: each file keeps its own order
