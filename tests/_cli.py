@@ -14,8 +14,8 @@ def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None,
     """The installed console script ``name`` run as a process of its own. Forked warm (``run_cli_warm``) unless
     ``cold``, or an environment other than the warm server's is asked for (``env``, or os.environ changed since
     the server started: what a command reads at import must see it). A cold run is what a user's shell starts:
-    the tests that check what a command prints at import (tests/test_clean_output.py, the quickstart, the
-    CLI's flag listing) run cold."""
+    the tests that compare with one or check what a command prints at import ask for it (``cold=True``, or
+    an environment of their own as tests/test_clean_output.py does)."""
     if not cold and env is None and _warm_env_is(os.environ):
         return run_cli_warm(name, *args, stdin=stdin, timeout=timeout, cwd=cwd)
     exe = str(Path(sys.executable).with_name(name))

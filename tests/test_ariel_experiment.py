@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import pytest
@@ -231,7 +232,7 @@ def test_bad_input_is_one_line(tmp_path):
         path.write_text(head + body + "\n")
         cases.append(([f"--experiment={path}"], msg))
     for i, (args, msg) in enumerate(cases):
-        run = run_cli_warm if i else run_cli  # the first as a user runs it, the others forked warm
+        run = run_cli_warm if i else partial(run_cli, cold=True)  # the first as a user runs it, the others warm
         res = run("ariel-experiment", *args, f"--output_dir={tmp_path / 'o'}", "--dry_run=true")
         lines = res.stderr.strip().splitlines()
         assert res.returncode == 2 and len(lines) == 1 and msg in lines[0], (args, res.stderr)

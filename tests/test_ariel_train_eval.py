@@ -51,10 +51,10 @@ def image_next_data(tmp_path_factory) -> Path:
     return root
 
 
-def _train(data: Path, out: Path, *flags, env: dict | None = None, warm: bool = False):
+def _train(data: Path, out: Path, *flags, env: dict | None = None, warm: bool = False, cold: bool = False):
     args = ("lerobot-train", *TRAIN_FLAGS, f"--dataset.repo_id=local/{data.name}", f"--dataset.root={data}",
             f"--output_dir={out}", *flags)  # fmt: skip
-    return run_cli_warm(*args) if warm else run_cli(*args, env=env)
+    return run_cli_warm(*args) if warm else run_cli(*args, env=env, cold=cold)
 
 
 def _eval(policy_dir: Path, out: Path, *flags):
@@ -255,7 +255,8 @@ def test_bad_inputs_stop_before_training(state_data, image_data, tmp_path):
     for i, (data, flags, message) in enumerate(cases):
         out = tmp_path / f"out{i}"
         before = tree_state(data)
-        res = _train(data, out, "--batch_size=4", "--steps=2", *flags, warm=i > 0)  # the first as a user runs it
+        # the first as a user runs it, the others forked warm
+        res = _train(data, out, "--batch_size=4", "--steps=2", *flags, warm=i > 0, cold=i == 0)
         parts = (message,) if isinstance(message, str) else message
         line = assert_one_line_error(res, "lerobot-train", parts[0])
         assert all(part in line for part in parts), (parts, line)

@@ -89,7 +89,7 @@ def test_a_warm_run_answers_as_a_cold_one(tmp_path):
                        ("ariel-experiment", ["--experiment=limited_resets", "--methods=[sac]", "--dry_run=true",
                                              f"--output_dir={tmp_path / 'o'}"]),
                        ("ariel-demo", ["--trials=1", "--steps=3", "--render_size=48", f"--output={out}"])]:  # fmt: skip
-        cold, warm = run_cli(name, *args), run_cli_warm(name, *args)
+        cold, warm = run_cli(name, *args, cold=True), run_cli_warm(name, *args)
         rates = re.compile(r"\d\d:\d\d|[\d.]+\w*/s")  # a progress bar's clock and speed
         assert (warm.returncode, warm.stdout) == (cold.returncode, cold.stdout), args
         assert rates.sub("#", warm.stderr) == rates.sub("#", cold.stderr), args
@@ -98,6 +98,6 @@ def test_a_warm_run_answers_as_a_cold_one(tmp_path):
     # run logs LeRobot's import-time lines before it, the warm server did that import once)
     args = ["--policy.path=/nowhere", "--env.type=ariel_widowx", "--env.task=duck_in_nowhere",
             f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
-    cold, warm = run_cli("lerobot-eval", *args), run_cli_warm("lerobot-eval", *args)
+    cold, warm = run_cli("lerobot-eval", *args, cold=True), run_cli_warm("lerobot-eval", *args)
     last = [r.stderr.strip().splitlines()[-1] for r in (cold, warm)]
     assert cold.returncode == warm.returncode != 0 and last[0] == last[1] and "duck_in_nowhere" in last[0], last

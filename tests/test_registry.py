@@ -1,6 +1,7 @@
 """The task registry in configs/tasks.yaml and its error messages."""
 
 import json
+from functools import partial
 
 import numpy as np
 import pytest
@@ -346,7 +347,8 @@ def test_bad_user_files_are_one_line_in_ariel_collect(tmp_path, case):
     path = tmp_path / "my.yaml"
     if text is not None:
         path.write_text(text)
-    run = run_cli if case == "unknown_object" else run_cli_warm  # one as a user runs it, the others forked warm
+    # one as a user runs it, the others forked warm
+    run = partial(run_cli, cold=True) if case == "unknown_object" else run_cli_warm
     res = run("ariel-collect", f"--dataset.root={tmp_path / 'd'}", f"--registry={path}", "--tasks=duck_in_bowl",
               "--trajectories_per_task=1", "--steps=5", "--with_images=false", "--workers=1")  # fmt: skip
     _last_line_error(res, "ariel-collect", str(path), *parts)
