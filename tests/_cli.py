@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 import tempfile
+from functools import partial
 from pathlib import Path
 
 
@@ -26,8 +27,15 @@ def run_cli(name: str, *args, stdin: str | None = None, env: dict | None = None,
 _WARM_ENV: dict | None = None  # os.environ when the warm server started (it keeps that environment)
 
 
+# Set by pytest at every test, and as modules are imported (cv2, torch's inductor, pygame, OpenMP, our quiet.py
+# for SVT-AV1): the test process imports more of them as the session goes on, which must not send every later
+# command to a cold start (it did: most runs of the later test files were cold). A command gets these anyway.
+_NOT_THE_TESTS = {"PYTEST_CURRENT_TEST", "LD_LIBRARY_PATH", "TORCHINDUCTOR_CACHE_DIR", "PYGAME_HIDE_SUPPORT_PROMPT",
+                  "KMP_INIT_AT_FORK", "KMP_DUPLICATE_LIB_OK", "SVT_LOG"}  # fmt: skip
+
+
 def _comparable(environ) -> dict:
-    return {k: v for k, v in environ.items() if k != "PYTEST_CURRENT_TEST"}  # pytest sets it at every test
+    return {k: v for k, v in environ.items() if k not in _NOT_THE_TESTS}
 
 
 def _warm_env_is(environ) -> bool:
@@ -86,10 +94,19 @@ def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | Non
             os.dup2(os.open(path, flags), fd)
     if stdin is not None:
         sys.stdin = open(0, closefd=False)  # multiprocessing gave the child os.devnull
-    sys.argv = [str(Path(sys.executable).with_name(name)), *argv]
-    (script,) = entry_points(group="console_scripts", name=name)
+    if name.endswith(".py"):  # a script, as `python path/to/script.py` runs it (its folder first on sys.path)
+        import runpy
+
+        sys.argv = [name, *argv]
+        sys.path.insert(0, str(Path(name).parent))
+        main = partial(runpy.run_path, name, run_name="__main__")
+    else:
+        sys.argv = [str(Path(sys.executable).with_name(name)), *argv]
+        (script,) = entry_points(group="console_scripts", name=name)
+        main = script.load()
     try:
-        code = script.load()()
+        code = main()
+        code = 0 if name.endswith(".py") else code  # run_path returns the script's globals
     except Exception:  # as the interpreter ends a process: sys.excepthook (ours prints one line), status 1
         sys.excepthook(*sys.exc_info())
         sys.stdout.flush()
@@ -127,6 +144,13 @@ def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600,
             proc.join()
             raise subprocess.TimeoutExpired([name, *args], timeout)
         return subprocess.CompletedProcess([name, *args], proc.exitcode, Path(out).read_text(), Path(err).read_text())
+
+
+def run_script_warm(path: str | Path, *args, timeout: int = 600) -> subprocess.CompletedProcess:
+    """``python path args`` forked from the warm server (``run_cli_warm``): for the benchmark and learning
+    scripts, whose tests check what they print, not what importing torch prints. The commands a script starts
+    are its own processes, cold."""
+    return run_cli_warm(str(Path(path).resolve()), *args, timeout=timeout)
 
 
 def collect_tiny(

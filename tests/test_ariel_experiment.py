@@ -195,7 +195,8 @@ def test_a_killed_sweep_resumes_and_finishes_every_job_once(sweep, tmp_path, whe
 def test_time_budget_stops_and_the_same_command_goes_on(sweep, tmp_path):
     root = tmp_path / "out"
     _seed(root, sweep[0], "data", "offline")  # one job left: the run
-    args = ["--experiment=backward_controller", *TOY, f"--output_dir={root}"]
+    # each job an interpreter of its own here (the engine's cold path; the other sweeps fork theirs warm)
+    args = ["--experiment=backward_controller", *TOY, f"--output_dir={root}", "--warm_start=false"]
     res = run_cli("ariel-experiment", *args, "--max_hours=0.001", timeout=600)  # 3.6 s: inside the run's start-up
     assert res.returncode == 3 and "run the same command again to go on" in res.stdout, res.stdout + res.stderr
     res = run_cli("ariel-experiment", *args, timeout=900)
@@ -209,6 +210,7 @@ def test_bad_input_is_one_line(tmp_path):
         (["--scale=huge"], "no scale 'huge'"),
         (["--experiment=limited_resets", "--methods=[sac]"], "has no method 'sac'"),
         (["--engine=ray"], "--engine must be one of"),
+        (["--engine=submitit", "--warm_start=true"], "--warm_start is the local engine's"),
     ]
     head = "name: x\nseeds: [0]\n"
     bad_files = [  # (the rest of an experiment file, the message)

@@ -1,4 +1,4 @@
-"""Every speed benchmark in benchmarks/ run for real at toy scale (a subprocess, offline, temporary folders),
+"""Every speed benchmark in benchmarks/ run for real at toy scale (a process of its own, offline, temporary folders),
 checking that its figures print. The crash-safety harness (benchmarks/kill_harness.py) has its own toy-scale
 runs in tests/test_kill_harness.py. Peers that need other environments (panda-gym, d3rlpy) are skipped by the
 scripts themselves when they are not installed; these tests check that they say so and go on."""
@@ -6,16 +6,16 @@ scripts themselves when they are not installed; these tests check that they say 
 import importlib.util
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
+
+from _cli import run_script_warm
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def _script(name: str, *args, timeout: int = 300) -> str:
-    res = subprocess.run([sys.executable, str(BENCHMARKS / name), *map(str, args)], capture_output=True, text=True,
-                         timeout=timeout)  # fmt: skip
+    res = run_script_warm(BENCHMARKS / name, *args, timeout=timeout)  # the script forked warm; what it starts, cold
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return res.stdout
 

@@ -4,6 +4,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import imageio.v3 as iio
 from _cli import run_cli_warm
@@ -101,3 +102,22 @@ def test_a_warm_run_answers_as_a_cold_one(tmp_path):
     cold, warm = run_cli("lerobot-eval", *args, cold=True), run_cli_warm("lerobot-eval", *args)
     last = [r.stderr.strip().splitlines()[-1] for r in (cold, warm)]
     assert cold.returncode == warm.returncode != 0 and last[0] == last[1] and "duck_in_nowhere" in last[0], last
+
+
+def test_what_imports_set_in_the_environment_keeps_commands_warm():
+    """Modules the tests import in-process set environment variables of their own; run_cli must not read that
+    as the test changing the environment (every later command would start cold, minutes of the suite)."""
+    code = (
+        "import os, sys; sys.path.insert(0, 'tests'); from _cli import _comparable; before = _comparable(os.environ)\n"
+        "import importlib, pkgutil, lerobot_ariel\n"
+        "for m in pkgutil.walk_packages(lerobot_ariel.__path__, 'lerobot_ariel.'): importlib.import_module(m.name)\n"
+        "for m in ('cv2', 'minari', 'matplotlib.pyplot', 'submitit', 'accelerate', 'sklearn.mixture', "
+        "'lerobot.scripts.lerobot_train', 'lerobot.scripts.lerobot_eval', 'torch._inductor.config'):\n"
+        "    importlib.import_module(m)\n"
+        "after = _comparable(os.environ)\n"
+        "print(sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k)))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=Path(__file__).resolve().parents[1])  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip().splitlines()[-1] == "[]", res.stdout

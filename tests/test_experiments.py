@@ -1,22 +1,19 @@
-"""Every learning study in benchmarks/learning/ run for real at toy scale (a subprocess, offline, temporary
+"""Every learning study in benchmarks/learning/ run for real at toy scale (a process of its own, offline, temporary
 folders, the session's tiny prior data and 2-step policy), checking that its tables print. The figures
 themselves mean nothing at this size; the full-size runs are in benchmarks/RESULTS.md."""
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
-from _cli import run_cli
+from _cli import run_cli, run_script_warm
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "benchmarks" / "learning"
 RATE = r"(\d\.\d\d|nan)"
 
 
 def _script(name: str, *args, timeout: int = 300) -> str:
-    res = subprocess.run([sys.executable, str(EXPERIMENTS / name), *map(str, args)], capture_output=True, text=True,
-                         timeout=timeout)  # fmt: skip
+    res = run_script_warm(EXPERIMENTS / name, *args, timeout=timeout)  # the script forked warm; what it starts, cold
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return res.stdout
 

@@ -2,18 +2,16 @@
 (start-up, resume, appends and writes included), resumed by the same command each time, nothing lost."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from _cli import run_script_warm
 
 HARNESS = Path(__file__).resolve().parents[1] / "benchmarks" / "kill_harness.py"
 
 
 def _harness(*args, timeout=900):
-    res = subprocess.run([sys.executable, str(HARNESS), *map(str, args)], capture_output=True, text=True,
-                         timeout=timeout)  # fmt: skip
+    res = run_script_warm(HARNESS, *args, timeout=timeout)  # the harness forked warm; its attempts start cold
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return json.loads(res.stdout[: res.stdout.index("\n}\n") + 2])
 

@@ -5,7 +5,9 @@ its own folder, which is what SLURM runs natively; submitit submits such command
 daemon or cluster service of its own to set up, which Ray needs on every node. Both engines run a job only
 once its dependencies are done (the local engine and submitit's local executor start it then; SLURM holds it,
 submitted at once, with ``--dependency=afterok``), and both leave the same marker in the sweep's ``jobs/``,
-so a sweep started on one machine (or engine) goes on from its folder on another.
+so a sweep started on one machine (or engine) goes on from its folder on another. The local engine forks the
+jobs of our commands from one process that has imported torch and LeRobot (``warm_start.py``): 5-8 s less per
+job, which is most of a toy job's time.
 
 Resume, per stage: ``ariel-collect`` and ``ariel-finetune --resume=true`` go on from their own partial
 output; ``lerobot-train`` resumes from its last checkpoint (``--resume=true``) or starts again when it wrote
@@ -26,6 +28,7 @@ from pathlib import Path
 
 from ..dataset_txn import atomic_write_text
 from .plan import ExperimentError, Job
+from .warm_start import WarmStarter, WarmStartError, die_with_parent, entry_module, preload_for
 
 DONE = "job_done.json"
 
@@ -117,10 +120,7 @@ def _child_setup() -> None:
     SIGKILL), so a killed sweep leaves no job running that its resume would start a second time. Every job
     resumes from a kill."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    die_with_parent()
 
 
 def _env(threads: int | None) -> dict:
@@ -131,10 +131,12 @@ def _env(threads: int | None) -> dict:
 
 
 def run_local(
-    jobs: list[Job], root: Path, workers: int = 1, deadline: float | None = None, progress=None
-) -> SweepResult:
+    jobs: list[Job], root: Path, workers: int = 1, deadline: float | None = None, progress=None,
+    warm_start: bool = True,
+) -> SweepResult:  # fmt: skip
     """Run ``jobs`` (dependencies first) with up to ``workers`` at a time; stop launching at ``deadline``
-    (a time.time()) and interrupt what still runs then (each job resumes later from its folder)."""
+    (a time.time()) and interrupt what still runs then (each job resumes later from its folder). With
+    ``warm_start`` (Linux), jobs of our commands fork from one process that has imported them (warm_start.py)."""
     res = SweepResult()
     by_key = {j.key: j for j in jobs}
     pending = []
@@ -142,6 +144,10 @@ def run_local(
         (res.done if is_done(root, j) else pending).append(j.key)
     threads = max(1, (os.cpu_count() or 1) // max(1, workers))
     running: dict[str, tuple[subprocess.Popen, float, list[str], object]] = {}
+    starter = None
+    warm = [by_key[k].argv for k in pending if entry_module(by_key[k].argv)]
+    if warm_start and warm and sys.platform.startswith("linux"):
+        starter = WarmStarter(preload_for(warm), _env(threads), root / "logs" / "warm_start.log")
     try:
         while pending or running:
             if deadline is not None and time.time() >= deadline:
@@ -163,14 +169,24 @@ def run_local(
                     fh = open(log, "a")  # noqa: SIM115 - closed when the job ends
                     fh.write(f"$ {' '.join(argv)}\n")
                     fh.flush()
-                    proc = subprocess.Popen(
-                        argv,
-                        stdout=fh,
-                        stderr=subprocess.STDOUT,
-                        env=_env(threads),
-                        start_new_session=True,
-                        preexec_fn=_child_setup,
-                    )
+                    proc = None
+                    if starter is not None and entry_module(argv):
+                        try:
+                            proc = starter.start(argv, log)
+                        except WarmStartError as e:  # what is left starts cold; the server's log says why
+                            print(f"ariel-experiment: {e} (see {root / 'logs' / 'warm_start.log'}); starting "
+                                  "jobs cold", file=sys.stderr)  # fmt: skip
+                            starter.close()
+                            starter = None
+                    if proc is None:
+                        proc = subprocess.Popen(
+                            argv,
+                            stdout=fh,
+                            stderr=subprocess.STDOUT,
+                            env=_env(threads),
+                            start_new_session=True,
+                            preexec_fn=_child_setup,
+                        )
                     running[key] = (proc, time.time(), argv, fh)
             for key, (proc, start, argv, fh) in list(running.items()):
                 if proc.poll() is None:
@@ -192,6 +208,8 @@ def run_local(
             fh.close()
         if running:
             res.stopped = True
+        if starter is not None:
+            starter.close()
     return res
 
 

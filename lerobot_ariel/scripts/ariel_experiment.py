@@ -50,6 +50,10 @@ class ExperimentConfig:
     methods: list[str] | None = None  # only these methods of each experiment
     report_only: bool = False  # write the reports of what has finished, run nothing
     dry_run: bool = False  # list the jobs and their state, run nothing
+    # local engine (Linux): fork each job of our commands from one process that imported torch and LeRobot once,
+    # 5-8 s sooner per job (lerobot_ariel/experiments/warm_start.py); false: each job an interpreter of its own.
+    # Unset means true on the local engine; submitit starts every job on its node as a process of its own.
+    warm_start: bool | None = None
     submitit: SubmititArgs = field(default_factory=SubmititArgs)
 
     def validate(self) -> None:
@@ -62,6 +66,9 @@ class ExperimentConfig:
         if self.engine == "submitit" and self.workers != 1:
             raise UsageError("--workers is the local engine's: under --engine=submitit the scheduler runs every job "
                              "whose dependencies are done (give each fewer resources with --submitit.*)")  # fmt: skip
+        if self.engine == "submitit" and self.warm_start:
+            raise UsageError("--warm_start is the local engine's: under --engine=submitit each job starts on its node "
+                             "as a process of its own; drop the flag")  # fmt: skip
         if self.engine == "local" and self.submitit != SubmititArgs():
             raise UsageError("--submitit.* flags are for --engine=submitit: add it, or drop them")
 
@@ -135,7 +142,7 @@ def _run(cfg: ExperimentConfig, jobs, root: Path, done: int):
         deadline = time.time() + cfg.max_hours * 3600 if cfg.max_hours else None
         if cfg.engine == "submitit":
             return run_submitit(jobs, root, cfg.submitit, progress, deadline)
-        return run_local(jobs, root, cfg.workers, deadline, progress)
+        return run_local(jobs, root, cfg.workers, deadline, progress, warm_start=cfg.warm_start is not False)
     finally:
         bar.close()
 
