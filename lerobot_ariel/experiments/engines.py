@@ -373,9 +373,6 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
         return live[key] if isinstance(live[key], str) else live[key].job_id
 
     while pending or live:
-        if deadline is not None and time.time() >= deadline:
-            res.stopped = True
-            break
         for key in list(pending):
             deps = by_key[key].deps
             if any(d in res.failed or d in res.skipped for d in deps):
@@ -410,6 +407,11 @@ def run_submitit(jobs: list[Job], root: Path, args: SubmititArgs, progress=None,
             del live[key]
             if progress is not None:
                 progress(key, 0 if key in res.done else 1)
+        # The deadline is looked at after a pass, not before: a call always submits what can go (on a loaded
+        # machine the queue's answers above can take longer than a short budget, which then submitted nothing).
+        if (pending or live) and deadline is not None and time.time() >= deadline:
+            res.stopped = True
+            break
         if pending or live:
             time.sleep(args.poll_s)
     return res
