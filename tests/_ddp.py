@@ -118,6 +118,18 @@ def _probe_lerobot_train() -> None:
     seen["final"] = {k: v.detach().clone() for k, v in policy.state_dict().items()}
     seen["tau"] = policy.config.tau
     torch.save(seen, Path(os.environ["ARIEL_DDP_PROBE"]) / f"rank{os.environ.get('RANK', '0')}.pt")
+    import torch.distributed as dist
+
+    if dist.is_initialized():
+        # lerobot-train leaves its gloo group to the interpreter's teardown, where the DDP reducer's
+        # ProcessGroupGloo destructor joins a worker thread that waits on the peer; once the peer has exited,
+        # that join never returns (gdb on a hung rank, 2026-12-21: ~ProcessGroupGloo -> std::thread::join in
+        # dict_dealloc). Both ranks end the group together instead, then skip the teardown.
+        dist.barrier()
+        dist.destroy_process_group()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 if __name__ == "__main__":
