@@ -152,9 +152,17 @@ def _seed(root: Path, sweep_root: Path, *stages: str) -> None:
             shutil.copy2(marker, root / "jobs" / marker.name)
 
 
+def _as_a_terminal_starts_it() -> None:
+    """SIGINT at its default and unblocked, as a shell's foreground command has it: a test process may have
+    inherited it ignored or blocked (the sweep then ran to its end past the test's Ctrl-C, status 0)."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args):
     exe = str(Path(sys.executable).with_name("ariel-experiment"))
-    return subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return subprocess.Popen([exe, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            preexec_fn=_as_a_terminal_starts_it)  # fmt: skip
 
 
 @pytest.mark.parametrize("when", ["collect", "train", "finetune"])
