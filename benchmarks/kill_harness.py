@@ -46,22 +46,46 @@ STATE_KEYS = ["observation.state", "observation.environment_state"]
 class Attempt:
     """One start of the command, its stdout lines time-stamped from the start."""
 
+    starter = None  # with --warm_start: the warm server (lerobot_ariel/experiments/warm_start.py) it forks from
+
     def __init__(self, cmd: list[str], log: Path, stop_signal: int = signal.SIGKILL):
         self.stop_signal = stop_signal
         self.start = time.monotonic()
         self.lines: list[tuple[float, str]] = []
-        self.log = open(log, "a")  # noqa: SIM115 - closed in wait()
-        env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
-        # a session of its own: its process group is the run and every process it starts
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.log, text=True, env=env,
-                                     start_new_session=True)  # fmt: skip
-        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.ended = threading.Event()
+        if self.starter is None:
+            self.log = open(log, "a")  # noqa: SIM115 - closed in wait()
+            env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
+            # a session of its own: its process group is the run and every process it starts
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.log, text=True, env=env,
+                                         start_new_session=True)  # fmt: skip
+            self.reader = threading.Thread(target=self._read, daemon=True)
+        else:  # forked warm, in a session of its own too, writing stdout and stderr to the log: read back from it
+            self.log = None
+            log.touch()
+            offset = log.stat().st_size
+            self.proc = self.starter.start(cmd, log)
+            self.reader = threading.Thread(target=self._tail, args=(log, offset), daemon=True)
         self.reader.start()
 
     def _read(self):
         for line in self.proc.stdout:
             self.lines.append((time.monotonic() - self.start, line.rstrip()))
             self.log.write(line)
+
+    def _tail(self, log: Path, offset: int):
+        with open(log, errors="replace") as fh:
+            fh.seek(offset)
+            part = ""
+            while True:
+                ended = self.ended.is_set()  # before the read: what the job wrote until it ended is read after
+                chunk = fh.read()
+                *lines, part = (part + chunk).split("\n")
+                now = time.monotonic() - self.start
+                self.lines.extend((now, line.rstrip()) for line in lines)
+                if ended and not chunk:
+                    return
+                time.sleep(0.02)
 
     def wait(self, timeout: float | None) -> bool:
         """True if it ended by itself within ``timeout``; else it is killed with SIGKILL."""
@@ -77,8 +101,10 @@ class Attempt:
                 self.proc.kill()
                 self.proc.wait()
             ended = False
+        self.ended.set()
         self.reader.join(5)
-        self.log.close()
+        if self.log is not None:
+            self.log.close()
         return ended
 
     def survivors(self, cap_s: float = 30.0) -> float:
@@ -356,6 +382,10 @@ def main(argv=None) -> int:
     ap.add_argument("--trajectories", type=int, default=40, help="collect: per task")
     ap.add_argument("--steps", type=int, default=20, help="collect: per trajectory")
     ap.add_argument("--workers", type=int, default=2, help="collect: processes")
+    ap.add_argument("--warm_start", action="store_true",
+                    help="fork each attempt from a process that has imported the command (as ariel-experiment's "
+                         "jobs are): the kills then land in the command's own start-up, not in Python's imports, "
+                         "and the resume figure leaves the imports out")  # fmt: skip
     args = ap.parse_args(argv)
     if args.what == "finetune" and (args.policy is None or args.prior is None):
         ap.error("finetune needs --policy and --prior")
@@ -365,7 +395,17 @@ def main(argv=None) -> int:
         ap.error(f"--work {work} is not empty: give a new folder (runs there are compared with what they find)")
     rng = random.Random(args.seed)
     t0 = time.monotonic()
-    result = run_finetune(args, work, rng) if args.what == "finetune" else run_collect(args, work, rng)
+    if args.warm_start:
+        from lerobot_ariel.experiments.warm_start import WarmStarter
+
+        module = f"lerobot_ariel.scripts.ariel_{args.what}"
+        env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
+        Attempt.starter = WarmStarter(["lerobot_ariel", module], env, work / "warm_start.log")
+    try:
+        result = run_finetune(args, work, rng) if args.what == "finetune" else run_collect(args, work, rng)
+    finally:
+        if Attempt.starter is not None:
+            Attempt.starter.close()
     result["wall_s"] = round(time.monotonic() - t0, 1)
     failed = bool(result.get("error") or result.get("problems") or result.get("lost_events"))
     print(json.dumps(result, indent=2))

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import re
 import statistics
@@ -30,10 +31,19 @@ HERE = Path(__file__).resolve().parent
 LOG = re.compile(r"step:(\S+) .*updt_s:([0-9.]+) data_s:([0-9.]+)")
 
 
+STARTER = None  # with --warm_start: the warm server (lerobot_ariel/experiments/warm_start.py) commands fork from
+
+
+def _run(cmd: list[str]) -> subprocess.CompletedProcess:
+    return STARTER.run(cmd) if STARTER is not None else subprocess.run(cmd, capture_output=True, text=True)
+
+
 def collect(root: Path, trajectories: int) -> None:
-    subprocess.run([str(BIN / "ariel-collect"), f"--dataset.root={root}", "--dataset.repo_id=local/loader_bench",
-                    f"--trajectories_per_task={trajectories}", "--with_images=true", "--next_observations=true",
-                    "--workers=2"], check=True, capture_output=True, text=True)  # fmt: skip
+    res = _run([str(BIN / "ariel-collect"), f"--dataset.root={root}", "--dataset.repo_id=local/loader_bench",
+                f"--trajectories_per_task={trajectories}", "--with_images=true", "--next_observations=true",
+                "--workers=2"])  # fmt: skip
+    if res.returncode != 0:
+        raise SystemExit(f"train_loader: ariel-collect failed:\n{(res.stdout + res.stderr)[-3000:]}")
 
 
 def train(data: Path, out: Path, mode: str, args) -> dict:
@@ -43,7 +53,7 @@ def train(data: Path, out: Path, mode: str, args) -> dict:
            "--save_checkpoint=false", f"--policy.next_observations={mode}", "--policy.push_to_hub=false",
            "--wandb.enable=false", "--policy.device=cpu"]  # fmt: skip
     start = time.monotonic()
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    res = _run(cmd)
     wall = time.monotonic() - start
     if res.returncode != 0:
         raise SystemExit(f"train_loader: lerobot-train ({mode}) failed:\n{(res.stdout + res.stderr)[-3000:]}")
@@ -84,13 +94,26 @@ def main(argv=None) -> int:
     ap.add_argument("--num_workers", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--modes", default="delta,columns")
+    ap.add_argument("--warm_start", action="store_true",
+                    help="fork ariel-collect and lerobot-train from one process that has imported them (the figures "
+                         "come from lerobot-train's log, without its imports either way)")  # fmt: skip
     args = ap.parse_args(argv)
+    global STARTER
     with tempfile.TemporaryDirectory(prefix="ariel-loader-") as tmp:
-        data = args.data
-        if data is None:
-            data = Path(tmp) / "data"
-            collect(data, args.trajectories)
-        results = [train(data, Path(tmp) / f"train_{m}", m, args) for m in args.modes.split(",")]
+        if args.warm_start:
+            from lerobot_ariel.experiments.warm_start import WarmStarter
+
+            modules = ["lerobot_ariel", "lerobot_ariel.scripts.ariel_collect", "lerobot.scripts.lerobot_train"]
+            STARTER = WarmStarter(modules, dict(os.environ), Path(tmp) / "warm_start.log")
+        try:
+            data = args.data
+            if data is None:
+                data = Path(tmp) / "data"
+                collect(data, args.trajectories)
+            results = [train(data, Path(tmp) / f"train_{m}", m, args) for m in args.modes.split(",")]
+        finally:
+            if STARTER is not None:
+                STARTER.close()
     reference = update_only_rate(args)
     print(f"machine: {platform.processor() or platform.machine()}, {args.threads} threads; batch {args.batch_size}, "
           f"{args.num_workers} loader workers, {args.steps} steps")  # fmt: skip

@@ -1,12 +1,10 @@
 """Running the installed console scripts as a user would, and making tiny datasets with them."""
 
-import multiprocessing
 import os
 import re
 import subprocess
 import sys
 import tempfile
-from functools import partial
 from pathlib import Path
 
 
@@ -83,67 +81,29 @@ _WARM_MODULES = [
 ]  # fmt: skip
 
 
-def _warm_child(name: str, argv: list[str], out: str, err: str, stdin: str | None, cwd: str | None) -> None:
-    """In the forked process: the console script's own wrapper, ``sys.exit(main())``, on these fds and argv."""
-    from importlib.metadata import entry_points
-
-    if cwd is not None:
-        os.chdir(cwd)
-    for fd, path, flags in ((1, out, os.O_WRONLY), (2, err, os.O_WRONLY), (0, stdin, os.O_RDONLY)):
-        if path is not None:
-            os.dup2(os.open(path, flags), fd)
-    if stdin is not None:
-        sys.stdin = open(0, closefd=False)  # multiprocessing gave the child os.devnull
-    if name.endswith(".py"):  # a script, as `python path/to/script.py` runs it (its folder first on sys.path)
-        import runpy
-
-        sys.argv = [name, *argv]
-        sys.path.insert(0, str(Path(name).parent))
-        main = partial(runpy.run_path, name, run_name="__main__")
-    else:
-        sys.argv = [str(Path(sys.executable).with_name(name)), *argv]
-        (script,) = entry_points(group="console_scripts", name=name)
-        main = script.load()
-    try:
-        code = main()
-        code = 0 if name.endswith(".py") else code  # run_path returns the script's globals
-    except Exception:  # as the interpreter ends a process: sys.excepthook (ours prints one line), status 1
-        sys.excepthook(*sys.exc_info())
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(1)
-    sys.exit(code)
+_STARTER = None  # this test process's warm server (lerobot_ariel/experiments/warm_start.py), started at first use
 
 
 def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600,
                  cwd: str | Path | None = None) -> subprocess.CompletedProcess:  # fmt: skip
     """``run_cli`` for the many short runs of error tests: the command still runs in a process of its own (its
     exit status, stdout, stderr, its own module state), forked from a server that has imported the package
-    once (multiprocessing's forkserver, which runs no torch op before forking, so the fork is safe). What
-    happens at import, warnings included, is not seen here: every command has cold runs in its other tests.
-    The server's environment is the test process's when it started: a test that changes it uses run_cli."""
-    global _WARM_ENV
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(_WARM_MODULES)
-    if _WARM_ENV is None:
+    once: the local engine's warm starts, which the sweeps' jobs use too. What happens at import, warnings
+    included, is not seen here: every command has cold runs in its other tests. The server's environment is
+    the test process's when it started: a test that changes it uses run_cli."""
+    global _STARTER, _WARM_ENV
+    from lerobot_ariel.experiments.warm_start import WarmStarter
+
+    if _STARTER is None or _STARTER.dead:
+        import atexit
+
         _WARM_ENV = _comparable(os.environ)
-    with tempfile.TemporaryDirectory(prefix="ariel-warm-") as tmp:
-        out, err = os.path.join(tmp, "out"), os.path.join(tmp, "err")
-        for path in (out, err):
-            open(path, "w").close()
-        stdin_path = None
-        if stdin is not None:
-            stdin_path = os.path.join(tmp, "in")
-            Path(stdin_path).write_text(stdin)
-        proc = ctx.Process(target=_warm_child,
-                           args=(name, [str(a) for a in args], out, err, stdin_path, None if cwd is None else str(cwd)))
-        proc.start()
-        proc.join(timeout)
-        if proc.exitcode is None:
-            proc.kill()
-            proc.join()
-            raise subprocess.TimeoutExpired([name, *args], timeout)
-        return subprocess.CompletedProcess([name, *args], proc.exitcode, Path(out).read_text(), Path(err).read_text())
+        log = Path(tempfile.mkdtemp(prefix="ariel-warm-server-")) / "server.log"
+        _STARTER = WarmStarter(_WARM_MODULES, dict(os.environ), log)
+        atexit.register(_STARTER.close)
+    argv = [name if name.endswith(".py") else str(Path(sys.executable).with_name(name)), *map(str, args)]
+    res = _STARTER.run(argv, timeout=timeout, stdin=stdin, cwd=cwd)
+    return subprocess.CompletedProcess([name, *args], res.returncode, res.stdout, res.stderr)
 
 
 def run_script_warm(path: str | Path, *args, timeout: int = 600) -> subprocess.CompletedProcess:

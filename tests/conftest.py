@@ -1,6 +1,7 @@
 import atexit
 import os
 import shutil
+import signal
 import tempfile
 
 import pytest
@@ -11,6 +12,25 @@ for _var, _prefix in [("HF_LEROBOT_HOME", "ariel-lerobot-home-"), ("HF_LEROBOT_C
     if _var not in os.environ:
         os.environ[_var] = tempfile.mkdtemp(prefix=_prefix)
         atexit.register(shutil.rmtree, os.environ[_var], ignore_errors=True)  # not one more leftover per run
+
+
+# A suite started in the background (`bash .ci/run &`, nohup, some CI runners) has SIGINT ignored, and every
+# command a test starts inherits that: the sweep under test_ariel_experiment.py's Ctrl-C then ran to its end.
+# Here the workers take Ctrl-C as a terminal's process does, however the suite was started.
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_as_found():
+    """A test that runs a robot loop in this process leaves GracefulStop's "exit at once" behind (what a run's
+    last moments want, not the next test's): each test finds SIGINT and SIGTERM as the session has them."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        if signal.getsignal(sig) is not handler:
+            signal.signal(sig, handler)
 
 
 @pytest.fixture

@@ -97,7 +97,7 @@ def test_robot_control_benchmark_prints_latency_rates_and_the_ik_round_trip():
 
 def test_train_loader_times_lerobot_train_with_both_ways_of_reading_s_prime():
     out = _script("train_loader.py", "--trajectories", 1, "--steps", 6, "--log_freq", 2, "--batch_size", 8,
-                  "--threads", 1, timeout=600)  # fmt: skip
+                  "--threads", 1, "--warm_start", timeout=600)  # fmt: skip
     for mode in ("delta", "columns"):
         assert re.search(rf"\| {mode} \| [\d.]+ \| [\d.]+ \| \d+ \| \d+ \| \d+% \|", out), out
     assert re.search(r"train_throughput.py's CNN update alone at batch 8: \d+ samples/s", out), out

@@ -11,7 +11,10 @@ HARNESS = Path(__file__).resolve().parents[1] / "benchmarks" / "kill_harness.py"
 
 
 def _harness(*args, timeout=900):
-    res = run_script_warm(HARNESS, *args, timeout=timeout)  # the harness forked warm; its attempts start cold
+    # the harness forked warm, and its attempts from a warm server of its own: a kill lands anywhere in the
+    # command's start-up but in Python's imports (each 5-8 s of this machine; kill_harness.py without
+    # --warm_start covers them, as RESULTS' figures do)
+    res = run_script_warm(HARNESS, *args, "--warm_start", timeout=timeout)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return json.loads(res.stdout[: res.stdout.index("\n}\n") + 2])
 

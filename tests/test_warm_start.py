@@ -134,3 +134,37 @@ def test_a_killed_sweep_leaves_no_job_running(starter):
     while (_alive(server) or _alive(job)) and time.time() < deadline:
         time.sleep(0.1)
     assert not _alive(job) and not _alive(server)
+
+
+SCRIPT = """
+import os, sys
+print("out", sys.argv[1:], os.getcwd(), sys.path[0], flush=True)
+print("err", sys.stdin.read().strip(), file=sys.stderr)
+sys.exit(int(sys.argv[1]))
+"""
+
+
+def test_run_answers_as_subprocess_run_for_a_script(starter, tmp_path):
+    """What tests/_cli.py and the benchmarks' --warm_start use: a ``.py`` run as ``python script.py`` runs it
+    (its folder first on sys.path), stdout and stderr apart, stdin, cwd, status; a timeout kills the job."""
+    s, _ = starter
+    script = tmp_path / "bin" / "script.py"
+    script.parent.mkdir()
+    script.write_text(SCRIPT)
+    res = s.run([str(script), "4"], timeout=60, stdin="what was typed\n", cwd=tmp_path)
+    assert res.returncode == 4, res
+    assert res.stdout == f"out ['4'] {tmp_path} {script.parent}\n", res.stdout
+    assert res.stderr == "err what was typed\n", res.stderr
+    start = time.monotonic()
+    with pytest.raises(subprocess.TimeoutExpired):
+        s.run(_probe("sleep"), timeout=1)
+    assert time.monotonic() - start < 30
+
+
+def test_a_sigint_right_after_start_is_not_ignored(starter, tmp_path):
+    """The server ignores SIGINT; a job has its Ctrl-C back before the sweep learns its pid."""
+    s, _ = starter
+    for i in range(3):
+        job = s.start(_probe("sleep"), tmp_path / f"early{i}.log")
+        os.killpg(job.pid, signal.SIGINT)
+        assert job.wait(30) == 130, (tmp_path / f"early{i}.log").read_text()

@@ -11,6 +11,9 @@ stderr, its exit status. It dies with the server, and the server with the sweep 
 What a warm job cannot have of its own: what its modules print while they are imported (that is in the
 server's log, ``logs/warm_start.log``) and its environment, fixed when the server starts (the same for every job
 of a sweep). ``--warm_start=false`` starts every job as an interpreter of its own.
+
+The same server forks the commands of ``benchmarks/kill_harness.py --warm_start`` and
+``benchmarks/train_loader.py --warm_start``, and the test suite's warm runs (``tests/_cli.py``).
 """
 
 from __future__ import annotations
@@ -81,11 +84,18 @@ class WarmStarter:
         self.exits: dict[int, int] = {}
         self.dead = False
 
-    def start(self, argv: list[str], log: Path) -> WarmJob:
+    def start(self, argv: list[str], log: Path, stderr: Path | None = None, stdin: Path | None = None,
+              cwd: Path | None = None) -> WarmJob:  # fmt: skip
+        """``argv``: a console script of this interpreter's (its full path), ``[sys.executable, "-m", module, ...]``
+        or ``[path/to/script.py, ...]`` (run as ``python script.py`` runs it). Its stdout goes to the file ``log``,
+        its stderr there too unless ``stderr``; stdin is the file ``stdin`` or /dev/null; it runs in ``cwd``,
+        else where the server does."""
         if self.dead:
             raise WarmStartError("the warm-start server has ended")
+        request = {"argv": [str(a) for a in argv], "log": str(log), "stderr": stderr and str(stderr),
+                   "stdin": stdin and str(stdin), "cwd": cwd and str(cwd)}  # fmt: skip
         try:
-            self.proc.stdin.write(json.dumps({"argv": argv, "log": str(log)}).encode() + b"\n")
+            self.proc.stdin.write(json.dumps(request).encode() + b"\n")
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError):
             self.dead = True
@@ -95,6 +105,25 @@ class WarmStarter:
                 raise WarmStartError("the warm-start server ended before it started a job")
             self.pump(1.0)
         return WarmJob(self, self.started.pop(0), argv)
+
+    def run(self, argv: list[str], timeout: float | None = None, stdin: str | None = None,
+            cwd: Path | None = None) -> subprocess.CompletedProcess:  # fmt: skip
+        """``subprocess.run(argv, capture_output=True, text=True, ...)`` for a warm job; on ``timeout`` its
+        process group is killed and ``subprocess.TimeoutExpired`` raised."""
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="ariel-warm-") as tmp:
+            out, err, inp = (Path(tmp) / name for name in ("out", "err", "in"))
+            if stdin is not None:
+                inp.write_text(stdin)
+            job = self.start(argv, out, stderr=err, stdin=inp if stdin is not None else None, cwd=cwd)
+            try:
+                job.wait(timeout)
+            except subprocess.TimeoutExpired:
+                job.kill()
+                raise
+            read = lambda p: p.read_text(errors="replace") if p.exists() else ""  # noqa: E731
+            return subprocess.CompletedProcess(argv, job.returncode, read(out), read(err))
 
     def pump(self, timeout: float) -> None:
         """Read what the server has said (``started PID``, ``exit PID CODE``), waiting up to ``timeout``."""
@@ -145,6 +174,22 @@ class WarmJob:
             self.returncode = code
         return self.returncode
 
+    def send_signal(self, sig: int) -> None:
+        """To the job's process alone, as ``Popen.send_signal`` (the engine signals its group)."""
+        if self.poll() is None:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def kill(self) -> None:
+        """SIGKILL its process group, and wait for it."""
+        try:
+            os.killpg(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.wait()
+
     def wait(self, timeout: float | None = None) -> int:
         deadline = None if timeout is None else time.monotonic() + timeout
         while self.poll() is None:
@@ -179,8 +224,7 @@ def _serve(reply_fd: int, modules: list[str]) -> None:
             buf += chunk
             *lines, buf = buf.split(b"\n")
             for line in lines:
-                request = json.loads(line)
-                pid = _fork_job(request["argv"], request["log"], reply_fd)
+                pid = _fork_job(json.loads(line), reply_fd)
                 children.add(pid)
                 replies.write(f"started {pid}\n")
         for pid in list(children):
@@ -190,7 +234,7 @@ def _serve(reply_fd: int, modules: list[str]) -> None:
                 replies.write(f"exit {pid} {os.waitstatus_to_exitcode(status)}\n")
 
 
-def _fork_job(argv: list[str], log: str, reply_fd: int) -> int:
+def _fork_job(request: dict, reply_fd: int) -> int:
     import warnings
 
     server = os.getpid()
@@ -201,19 +245,29 @@ def _fork_job(argv: list[str], log: str, reply_fd: int) -> int:
         warnings.filterwarnings("ignore", "This process .* is multi-threaded", DeprecationWarning)
         pid = os.fork()
     if pid == 0:
+        code = 1
         try:
             os.close(ready_r)
             os.close(reply_fd)
             os.setsid()  # before the sweep learns its pid: a SIGINT to its group must find the group
             die_with_parent()
+            argv = request["argv"]
             _name_process(Path(argv[0]).name if argv[1:2] != ["-m"] else argv[2].rsplit(".", 1)[-1])
+            _redirect(request)  # before the sweep learns the pid: its log exists then, and no SIGINT it sends is
+            signal.signal(signal.SIGINT, signal.default_int_handler)  # ignored (the server ignores them)
             os.write(ready_w, b"1")
             os.close(ready_w)
             if os.getppid() != server:  # the server died before PDEATHSIG was set
                 os._exit(1)
-            _run_job(argv, log)
+            _run_job(request)
+        except KeyboardInterrupt:  # a Ctrl-C before the job's own code ran: it ends as an interpreter does on one
+            code = 130
+        except Exception:  # its log or folder could not be opened: said in its stderr, or else the server's log
+            import traceback
+
+            traceback.print_exc()
         finally:
-            os._exit(1)
+            os._exit(code)
     os.close(ready_w)
     os.read(ready_r, 1)
     os.close(ready_r)
@@ -228,20 +282,32 @@ def _name_process(name: str) -> None:
         ctypes.CDLL(None).prctl(15, name.encode()[:15])  # PR_SET_NAME
 
 
-def _run_job(argv: list[str], log: str) -> None:
+def _redirect(request: dict) -> None:
+    """The job's stdout, stderr, stdin and folder, as the request asks."""
+
+    def redirect(target: int, path: str, flags: int) -> None:
+        fd = os.open(path, flags, 0o644)
+        os.dup2(fd, target)
+        os.close(fd)
+
+    out = os.O_WRONLY | os.O_APPEND | os.O_CREAT
+    redirect(1, request["log"], out)
+    if request.get("stderr"):
+        redirect(2, request["stderr"], out)
+    else:
+        os.dup2(1, 2)
+    redirect(0, request.get("stdin") or os.devnull, os.O_RDONLY)
+    if request.get("cwd"):
+        os.chdir(request["cwd"])
+
+
+def _run_job(request: dict) -> None:
     """In the forked job: what ``python <script> args`` would do from here on, then exit as the interpreter does."""
     import atexit
     import random
     import threading
 
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # the server ignored it
-    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    os.dup2(fd, 1)
-    os.dup2(fd, 2)
-    os.close(fd)
-    null = os.open(os.devnull, os.O_RDONLY)
-    os.dup2(null, 0)
-    os.close(null)
+    argv = request["argv"]
     random.seed()  # a fresh process's entropy, not the server's state shared by every job
     if "numpy" in sys.modules:
         sys.modules["numpy"].random.seed()
@@ -270,6 +336,13 @@ def _run_job(argv: list[str], log: str) -> None:
 
 
 def _main(argv: list[str]):
+    if argv[0].endswith(".py"):  # as `python path/to/script.py args` runs it: its folder first on sys.path
+        import runpy
+
+        sys.argv = list(argv)
+        sys.path.insert(0, str(Path(argv[0]).resolve().parent))
+        runpy.run_path(argv[0], run_name="__main__")
+        return 0
     if argv[1:2] == ["-m"]:
         import runpy
 
