@@ -22,6 +22,22 @@ if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+# The test files that take longest in `bash .ci/run` (junit, 2026-12-21, 2 workers), the longest first: xdist
+# hands files out in this order (`--no-loadscope-reorder` in .ci/test; by default it starts with the files of
+# most tests), so the one-test end-to-end files no longer run last with the other worker idle.
+_LONGEST_FIRST = ["test_ariel_experiment.py", "test_kill_harness.py", "test_robot_finetune.py",
+                  "test_ariel_train_eval.py", "test_benchmarks.py", "test_cli.py", "test_widowx_robot.py",
+                  "test_quickstart.py",
+                  "test_submitit_engine.py", "test_finetune_loop.py", "test_fault_harness.py", "test_experiments.py",
+                  "test_accelerate.py", "test_collect.py", "test_lerobot_edit_dataset.py", "test_errors.py",
+                  "test_clean_output.py"]  # fmt: skip
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: each file's tests keep their order
+
+
 @pytest.fixture(autouse=True)
 def _signal_handlers_as_found():
     """A test that runs a robot loop in this process leaves GracefulStop's "exit at once" behind (what a run's
