@@ -96,10 +96,12 @@ def run_cli_warm(name: str, *args, stdin: str | None = None, timeout: int = 600,
 
     if _STARTER is None or _STARTER.dead:
         import atexit
+        import shutil
 
         _WARM_ENV = _comparable(os.environ)
-        log = Path(tempfile.mkdtemp(prefix="ariel-warm-server-")) / "server.log"
-        _STARTER = WarmStarter(_WARM_MODULES, dict(os.environ), log)
+        home = tempfile.mkdtemp(prefix="ariel-warm-server-")
+        atexit.register(shutil.rmtree, home, ignore_errors=True)  # after the close below (atexit runs LIFO)
+        _STARTER = WarmStarter(_WARM_MODULES, dict(os.environ), Path(home) / "server.log")
         atexit.register(_STARTER.close)
     argv = [name if name.endswith(".py") else str(Path(sys.executable).with_name(name)), *map(str, args)]
     res = _STARTER.run(argv, timeout=timeout, stdin=stdin, cwd=cwd)
