@@ -22,9 +22,11 @@ That the run itself resumes with nothing lost after those signals is ``kill_harn
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import logging
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -293,7 +295,10 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)  # the robot's one-line warnings, 1,000 times over: not here
-    os.environ.setdefault("HF_LEROBOT_CALIBRATION", tempfile.mkdtemp(prefix="ariel-fault-calibration-"))
+    if "HF_LEROBOT_CALIBRATION" not in os.environ:  # the fake arm's calibration: a throwaway folder, removed at exit
+        scratch = tempfile.mkdtemp(prefix="ariel-fault-calibration-")
+        atexit.register(shutil.rmtree, scratch, ignore_errors=True)
+        os.environ["HF_LEROBOT_CALIBRATION"] = scratch
     t0 = time.monotonic()
     endings, problems, count = run_widowx(args)
     sim_endings, sim_problems, sim_count = run_widowx_sim(args)

@@ -84,6 +84,8 @@ class Attempt:
                 now = time.monotonic() - self.start
                 self.lines.extend((now, line.rstrip()) for line in lines)
                 if ended and not chunk:
+                    if part:  # a last line the job ended without a newline
+                        self.lines.append((now, part.rstrip()))
                     return
                 time.sleep(0.02)
 
