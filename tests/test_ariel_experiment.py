@@ -21,8 +21,8 @@ from lerobot_ariel.experiments.plan import available
 pytestmark = pytest.mark.timeout(1800)
 
 TOY = ["--scale=toy", "--seeds=[0]", "--targets=[duck_in_box]"]
-EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "online_updates", "sample_efficiency",
-               "transfer_with_demos"]
+EXPERIMENTS = ["backward_controller", "generalization", "limited_resets", "online_updates", "robot_configuration",
+               "sample_efficiency", "transfer_with_demos"]
 
 
 def _loop_trials(run: Path) -> int:
@@ -60,6 +60,11 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
             "Cal-QL critics", "ARIEL: TD advantage, sampled actions", "CEM alone, mean actions",
             "ARIEL: TD advantage, mean actions (the default since 2026-12-20)",
             "ARIEL: Q advantage, mean actions (the quickstart until 2026-12-20)",
+        ],
+        "robot_configuration": [
+            "camera + arm state, end-of-trial labels, widowx_sim (ARIEL)",
+            "camera + arm state, end-of-trial labels, widowx_sim: CEM alone",
+            "arm state + object poses, a reward every step, gym env (ARIEL)", "arm state + object poses: CEM alone",
         ],
     }
     for name, labels in expect.items():
@@ -114,6 +119,20 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     shared = {Path(configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"])
               for m in ("cem_alone", "q_sampled", "td_sampled")}
     assert len(shared) == 1
+    # robot_configuration: the arm's inputs (a CNN on the camera and the arm's state, trained on image data, a
+    # training of its own from a scale section) and the arm's loop (widowx_sim, the person's stand-in)
+    robot = configs["robot_images_duck_in_box_seed0"]
+    assert (robot["robot"]["type"], robot["reward"]["source"], robot["batch_size"]) == ("widowx_sim", "person_in_sim", 64)
+    assert configs["robot_images_cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0
+    image_policy = Path(robot["policy"]["pretrained_path"])
+    assert image_policy == Path(configs["robot_images_cem_alone_duck_in_box_seed0"]["policy"]["pretrained_path"])
+    from lerobot.configs.policies import PreTrainedConfig
+
+    trained = PreTrainedConfig.from_pretrained(image_policy)
+    assert (trained.encoder, trained.next_observations) == ("cnn", "columns")
+    assert (trained.camera_key, trained.state_keys()) == ("observation.images.top", ["observation.state"])
+    assert "/data/prior_image_prior-" in robot["prior"]["root"]
+    assert configs["state_poses_duck_in_box_seed0"]["robot"] is None
     # experiments share jobs: the backward-controller report reads the limited-resets ARIEL run
     assert len(list(root.glob("runs/ariel_duck_in_box_seed0-*"))) == 1
 
@@ -232,6 +251,8 @@ def test_bad_input_is_one_line(tmp_path):
          "experiment 'x': protocol: 'longest' is no section of scale 'cpu'"),
         ("targets: [duck_in_box]\nmethods: {m: {policy: prior, train: [1]}}",
          "method 'm': train must be a mapping of lerobot-train flags"),
+        ("targets: [duck_in_box]\nmethods: {m: {policy: prior, train: biggest}}",
+         "method 'm': train: 'biggest' is no section of scale 'cpu'"),
         ("targets: [duck_in_box]\nmethods: {m: {policy: prior, baseline: cem}}",
          "method 'm': baseline 'cem' is not a method of it"),
         ("targets: [duck_in_box]\nbest_prior_skill: maybe\nmethods: {m: {policy: prior}}",

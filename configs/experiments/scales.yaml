@@ -40,6 +40,20 @@ cpu:
     external_reset_every: 80
     eval_every: 100
     eval_episodes: 50
+  # robot_configuration (issue 25): the arm's own inputs, the 48x48 camera and the arm's state
+  image_prior:            # over prior: the same 16 training tasks and trajectories, with camera frames (s' too)
+    with_images: true
+    image_size: 48
+  image_train:            # over train: the paper's CNN on the camera and the arm's state, at a CPU's batch
+    config_path: recipes/offline_image_cpu.json
+    steps: 3000
+    batch_size: 128
+  state_train: {}         # over train for its state-and-poses rows: the scale's own (the state recipe)
+  robot_online:           # over finetune: a person's reset every 20 trials, 50 evaluation episodes
+    total_trials: 200
+    external_reset_every: 20
+    eval_every: 100
+    eval_episodes: 50
 gpu:
   prior:
     trajectories_per_task: 512
@@ -65,6 +79,22 @@ gpu:
     trials: [100, 360, 600]
     episodes: 20
   long_online:
+    eval_every: 100
+    eval_episodes: 50
+  image_prior:            # the prior section is already the paper's images; s' as columns for the loader
+    with_images: true
+    image_size: 48
+    next_observations: true
+  image_train:
+    config_path: recipes/offline_image_gpu.json
+    policy.next_observations: columns
+  state_train:            # its state-and-poses rows stay state-based here too (this scale's prior has no s' columns)
+    config_path: recipes/offline_state_cpu.json
+    policy.device: cuda
+    policy.next_observations: delta
+  robot_online:           # the paper's 600 trials; a person's reset every 20, as on the arm
+    total_trials: 600
+    external_reset_every: 20
     eval_every: 100
     eval_episodes: 50
 toy:
@@ -108,3 +138,14 @@ toy:
     trials: [2, 4]
     episodes: 1
   long_online: {}
+  image_prior:
+    with_images: true
+    image_size: 48
+  image_train:
+    config_path: recipes/offline_image_cpu.json
+    steps: 2
+    batch_size: 8
+    num_workers: 0
+  state_train: {}
+  robot_online:
+    external_reset_every: 2

@@ -42,8 +42,9 @@ class MethodSpec:
     # each scale sizes it: e.g. a larger oracle dataset
     data: str = ""
     # lerobot-train flags over the scale's for this method's offline policy (e.g. policy.num_critics: 10): the
-    # method then trains a policy of its own, named after it
-    train: dict = field(default_factory=dict)
+    # method then trains a policy of its own, named after it. Or a str: a section of the scale holding those
+    # flags, so each scale sizes them (e.g. image_train: the CNN's recipe on a CPU and on a GPU)
+    train: dict | str = field(default_factory=dict)
     # the method the report subtracts (what this one adds over it, paired by seed): e.g. the CEM alone that
     # acts as this method does; "" is the experiment's cem_alone, when it has one
     baseline: str = ""
@@ -133,13 +134,17 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
             raise ExperimentError(f"{where}: method {name!r} has unknown field {unknown[0]!r}")
         if not isinstance(m.get("finetune") or {}, dict):
             raise ExperimentError(f"{where}: method {name!r}: finetune must be a mapping of flags to values")
-        if not isinstance(m.get("train") or {}, dict):
-            raise ExperimentError(f"{where}: method {name!r}: train must be a mapping of lerobot-train flags to values")
+        if not isinstance(m.get("train") or {}, dict | str):
+            raise ExperimentError(
+                f"{where}: method {name!r}: train must be a mapping of lerobot-train flags to values, or name a "
+                "section of the scale (scales.yaml) holding them"
+            )
         if not isinstance(m.get("data", ""), str):
             raise ExperimentError(f"{where}: method {name!r}: data names a section of the scale (scales.yaml)")
         methods[name] = MethodSpec(
             name, m.get("label", name), m["policy"], dict(m.get("finetune") or {}), m.get("data", ""),
-            dict(m.get("train") or {}), str(m.get("baseline", "")),
+            m["train"] if isinstance(m.get("train"), str) else dict(m.get("train") or {}),
+            str(m.get("baseline", "")),
         )  # fmt: skip
     for name, m in methods.items():
         if m.baseline and m.baseline not in methods:
@@ -327,6 +332,8 @@ class Planner:
         section whose collection settings go over the scale's own (MethodSpec.data), and joins the jobs' names;
         ``train`` (a method's name, its lerobot-train flags) trains a policy of the method's own on that data."""
         over = self._data_section(data) if data else {}
+        if train and isinstance(train[1], str):
+            train = (train[0], self._data_section(train[1], "train"))
         tag_train, train_over = (f"_{train[0]}", train[1]) if train and train[1] else ("", None)
 
         def settings(base: dict) -> tuple[dict, str]:
