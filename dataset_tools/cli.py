@@ -110,6 +110,8 @@ class LabelRewardsConfig:
     directions: dict[str, str] = field(default_factory=dict)
     # your own tasks: a YAML file in the format of configs/tasks.yaml, extending the bundled registry
     registry: Path | None = None
+    # true: also write s' columns (observation.next_*, images too) for lerobot-train --policy.next_observations=columns
+    next_observations: bool = False
 
     def validate(self) -> None:
         self.dataset.check()
@@ -208,7 +210,7 @@ def _label_rewards(cfg: LabelRewardsConfig) -> int:
         labels = ask_labels(eps)
     else:
         labels = read_labels(cfg.labels)
-    label_rewards(ds, cfg.output.root, labels, cfg.directions, cfg.output.repo_id, cfg.registry)
+    label_rewards(ds, cfg.output.root, labels, cfg.directions, cfg.output.repo_id, cfg.registry, cfg.next_observations)
     n = sum(labels.values())
     print(f"labelled {len(labels)} episodes ({n} successes) into {cfg.output.root}")
     return 0

@@ -6,6 +6,11 @@ A successful episode gets ``next.reward = 1`` on its last two frames; every epis
 action: the last frame's s' is padding, which the critic leaves out, so the transition that shows the critic
 the success is the one into the last recorded observation, the frame before (the label says the scene at
 the end is a success, and the last action keeps its reward for readers of the reward column).
+With ``next_observations`` every observation also gets its ``observation.next_*`` column (state and camera
+images), so ``lerobot-train --policy.next_observations=columns`` reads s' without delta-index queries and the
+prior data's s' columns survive a merge. s' is the next frame of the same episode; the last frame, which a
+recording has nothing after, repeats its own observation: an absorbing end, so its labelled transition reaches
+the critic too.
 The result is a new dataset (the source is only read),
 with stats recomputed and the task table written. A recording of a ``widowx``/``widowx_sim`` robot
 (``lerobot-record``) names its state and action values like robot features (``ee_x.pos``, ``ee_x.vel``);
@@ -29,6 +34,8 @@ from lerobot_ariel.dataset_schema import (
     ROBOT_STATE_NAMES,
     STATE,
     STATE_NAMES,
+    is_next_key,
+    next_key,
 )
 from lerobot_ariel.task_table import TASK_TABLE_FILE
 
@@ -90,7 +97,8 @@ def task_table(tasks: list[str], directions: dict[str, str], registry=None) -> d
     return table
 
 
-def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[str, str], repo_id: str, registry=None):
+def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[str, str], repo_id: str, registry=None,
+                  next_observations: bool = False):  # fmt: skip
     from lerobot.datasets.dataset_tools import add_features, recompute_stats
 
     if REWARD in ds.meta.features or DONE in ds.meta.features:
@@ -113,23 +121,49 @@ def label_rewards(ds, output: Path, labels: dict[int, bool], directions: dict[st
     for frames in (last, before_last):  # the transition into the last recorded observation, and the last one
         reward[frames, 0] = [float(labels[int(e)]) for e in episode[frames]]
     done = last.reshape(-1, 1)
-    new = add_features(
-        ds,
-        {
-            REWARD: (reward, {"dtype": "float32", "shape": (1,), "names": None}),
-            DONE: (done, {"dtype": "bool", "shape": (1,), "names": None}),
-        },
-        output_dir=output,
-        repo_id=repo_id,
-    )
+    added = {
+        REWARD: (reward, {"dtype": "float32", "shape": (1,), "names": None}),
+        DONE: (done, {"dtype": "bool", "shape": (1,), "names": None}),
+    }
+    if next_observations:
+        added.update(next_observation_columns(ds, last))
+    new = add_features(ds, added, output_dir=output, repo_id=repo_id)
     recompute_stats(new)
     _schema_names(output)
     (output / TASK_TABLE_FILE).write_text(json.dumps(table, indent=2, sort_keys=True))
     return new
 
 
+def next_observation_columns(ds, last: np.ndarray) -> dict[str, tuple[np.ndarray, dict]]:
+    """``observation.next_*`` of every observation feature: the next frame's value, the frame's own on the last."""
+    keys = [k for k in ds.meta.features if k.startswith("observation.") and not is_next_key(k)]
+    present = [next_key(k) for k in keys if next_key(k) in ds.meta.features]
+    if present:
+        raise DatasetError(f"{ds.root} already has {present}; leave out --next_observations=true")
+    videos = [k for k in keys if ds.meta.features[k]["dtype"] == "video"]
+    if videos:
+        raise DatasetError(
+            f"{ds.root} stores {videos} as video, which a column of s' cannot hold: record with "
+            "--dataset.video=false, or leave out --next_observations=true and train with "
+            "--policy.next_observations=delta"
+        )
+    following = np.arange(len(last)) + ~last  # the next frame, or the frame itself where its episode ends
+    raw = ds.hf_dataset.with_format("arrow")  # images as their stored PNG bytes: copied, not decoded
+    columns = {}
+    for key in keys:
+        ft = ds.meta.features[key]
+        if ft["dtype"] == "image":
+            values = np.empty(len(last), dtype=object)
+            values[:] = raw[key].to_pylist()
+        else:
+            values = np.asarray(ds.hf_dataset.with_format("numpy")[key]).reshape(len(last), *ft["shape"])
+        columns[next_key(key)] = (values[following], dict(ft))
+    return columns
+
+
 ROBOT_TO_SCHEMA = {
     STATE: (list(ROBOT_STATE_NAMES), list(STATE_NAMES)),
+    next_key(STATE): (list(ROBOT_STATE_NAMES), list(STATE_NAMES)),
     ACTION: (list(ROBOT_ACTION_NAMES), list(ACTION_NAMES)),
 }
 

@@ -6,9 +6,10 @@
 #   2. demos of the new task recorded with the stock lerobot-record on widowx_sim, driven by ariel_scripted, one
 #      episode per call, each labelled success/failure at its end (--teleop.labels_path: the sim's stand-in for the
 #      person's button),
-#   3. ariel-dataset label-rewards (the labels become next.reward / next.done) and merge with the prior data
-#      (--drop_unshared=true drops observation.environment_state: a robot has no object poses),
-#   4. lerobot-train --policy.type=ariel on the merge: the CNN on images and the arm's state,
+#   3. ariel-dataset label-rewards (the labels become next.reward / next.done, and s' gets its own columns as in
+#      the prior data) and merge with the prior data (--drop_unshared=true drops observation.environment_state:
+#      a robot has no object poses),
+#   4. lerobot-train --policy.type=ariel on the merge: the CNN on images and the arm's state, s' read from columns,
 #   5. ariel-finetune --robot.type=widowx_sim --reward.source=person_in_sim: the arm's loop, rewards only from the
 #      label at each trial's end, a person's reset every ROBOT_RESET_EVERY trials and never in between,
 #      then its before/after table (both controllers as deployed, evaluated on a second widowx_sim).
@@ -37,7 +38,7 @@ stage() { echo "== $1 ($(( ($(date +%s) - start) / 60 )) min in)"; }
 stage "1/5 image prior data: ariel-collect ($TRAJ trajectories per task, 48x48 camera)"
 .venv/bin/ariel-collect --dataset.root="$OUT/prior" --dataset.repo_id=local/robot_prior --tasks="$PRIOR_TASKS" \
   --trajectories_per_task="$TRAJ" \
-  --with_images=true --image_size=48 --noise=0.1 --workers=2 | tail -n 3
+  --with_images=true --image_size=48 --next_observations=true --noise=0.1 --workers=2 | tail -n 3
 
 stage "2/5 $DEMOS demos of $TARGET: lerobot-record --robot.type=widowx_sim --teleop.type=ariel_scripted"
 description=$(.venv/bin/python -c "from lerobot_ariel.tasks import load_registry; print(load_registry().get('$TARGET').description)")
@@ -54,14 +55,15 @@ done
 echo "labels (episode, success): $(grep -v '^#' "$OUT/labels.txt" | tr '\n' ' ')"
 
 stage "3/5 label-rewards, merge with the prior data"
-.venv/bin/ariel-dataset label-rewards --dataset.root="$OUT/demos_raw" --labels="$OUT/labels.txt" --output.root="$OUT/demos"
+.venv/bin/ariel-dataset label-rewards --dataset.root="$OUT/demos_raw" --labels="$OUT/labels.txt" --output.root="$OUT/demos" \
+  --next_observations=true
 .venv/bin/ariel-dataset merge --dataset.roots="[$OUT/prior,$OUT/demos]" --output.root="$OUT/prior_demos" \
   --drop_unshared=true
 
 stage "4/5 offline phase: lerobot-train --policy.type=ariel, images + arm state ($STEPS steps at batch $BATCH)"
 .venv/bin/lerobot-train --policy.type=ariel --policy.encoder=cnn --policy.use_robot_state=true --policy.crop_pad=4 \
-  --policy.device=cpu --policy.push_to_hub=false --dataset.repo_id=local/robot_prior_demos \
-  --dataset.root="$OUT/prior_demos" --output_dir="$OUT/offline" --steps="$STEPS" --batch_size="$BATCH" \
+  --policy.next_observations=columns --policy.device=cpu --policy.push_to_hub=false \
+  --dataset.repo_id=local/robot_prior_demos --dataset.root="$OUT/prior_demos" --output_dir="$OUT/offline" --steps="$STEPS" --batch_size="$BATCH" \
   --save_freq="$STEPS" --log_freq=100 --num_workers=2 --wandb.enable=false \
   > "$OUT/train.log" 2>&1 || { tail -n 20 "$OUT/train.log"; exit 1; }
 POLICY="$OUT/offline/checkpoints/last/pretrained_model"

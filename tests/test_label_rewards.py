@@ -74,6 +74,34 @@ def test_labels_from_a_file(demos, tmp_path):
     assert sorted(p.relative_to(demos) for p in demos.rglob("*")) == before  # the source is only read
 
 
+def test_next_observation_columns(demos, tmp_path):
+    """--next_observations=true: s' columns for the state and the camera, the last frame absorbing."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    labels = tmp_path / "labels.txt"
+    labels.write_text("0 1\n1 0\n2 1\n")
+    out = tmp_path / "labelled"
+    res = _tool("label-rewards", f"--dataset.root={demos}", f"--output.root={out}", f"--labels={labels}",
+                "--directions={put the cup on the saucer: forward}", "--next_observations=true")  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    ds = LeRobotDataset("local/demos", root=out)
+    assert {"observation.next_state", "observation.next_images.top"} <= set(ds.meta.features)
+    assert ds.meta.features["observation.next_images.top"]["dtype"] == "image"
+    rows = [ds[i] for i in range(len(ds))]
+    last = {3, 8, 14}
+    for i, row in enumerate(rows):
+        after = rows[i] if i in last else rows[i + 1]  # the next frame of the episode, or the last one again
+        for key in ("state", "images.top"):
+            torch.testing.assert_close(row[f"observation.next_{key}"], after[f"observation.{key}"])
+    # every labelled success is a transition with its own s' (columns: no padding to leave out)
+    assert [i for i, r in enumerate(rows) if r["next.reward"] > 0] == [2, 3, 13, 14]
+    assert "observation.next_state" in ds.meta.stats
+    assert _tool("validate", f"--dataset.root={out}").returncode == 0
+    res = run_cli_warm("ariel-dataset", "label-rewards", f"--dataset.root={out}", f"--output.root={tmp_path / 'again'}",
+                       f"--labels={labels}", "--next_observations=true")  # fmt: skip
+    assert res.returncode == 2 and "already has next.reward" in res.stderr
+
+
 def test_interactive_reward_query(demos, tmp_path):
     out = tmp_path / "asked"
     res = _tool("label-rewards", f"--dataset.root={demos}", f"--output.root={out}", "--interactive=true",

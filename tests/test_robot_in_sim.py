@@ -30,7 +30,10 @@ def test_robot_in_sim_runs_images_labelled_demos_and_the_arms_loop(tmp_path):
     assert [int(e) for e, _ in labels] == [0, 1]
     # the policy sees what a robot gives: the camera and the arm's state, no object poses
     inputs = json.loads((out / "offline" / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
-    assert set(inputs["input_features"]) == {"observation.images.top", "observation.state"}
+    assert set(inputs["input_features"]) == {"observation.images.top", "observation.state",
+                                             "observation.next_images.top", "observation.next_state"}  # fmt: skip
+    # s' from columns: the demos' too (label-rewards --next_observations=true), so the merge kept them
+    assert inputs["next_observations"] == "columns"
     # the online phase ran the arm's loop: a person's reset every 3 trials and none in between, rewards only at
     # a trial's end
     state = json.loads((out / "finetune" / "loop_state.json").read_text())
