@@ -17,6 +17,8 @@ import argparse
 import json
 import os
 import shutil
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -135,6 +137,21 @@ def main():
     for r in rows:
         print(f"| {r['name']} | {r['policy_ms']:.2f} | {r['env_ms']:.2f} | {r['policy_ms'] + r['env_ms']:.2f} | "
               f"{r['bytes_per_transition']:.0f} | {r['update_ms']:.1f} |")  # fmt: skip
+    for r in rows:
+        if r["kind"] == "image":  # the bar of issue 25, item 3: the whole update against the bare one
+            bare = update_only_ms(args.batch_size, args.updates)
+            print(f"\nariel-finetune's CNN update, sampling its buffers included: {r['update_ms']:.1f} ms at batch "
+                  f"{args.batch_size}; train_throughput.py's CNN update alone on ready tensors: {bare:.1f} ms "
+                  f"({100 * bare / r['update_ms']:.0f} % of the update-only rate)")  # fmt: skip
+
+
+def update_only_ms(batch_size: int, updates: int) -> float:
+    """train_throughput.py's CNN update at this batch (its timing loop on ready tensors), ms: median of 2 rounds."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from train_throughput import time_ariel
+
+    rounds = [time_ariel("cnn", batch_size, 48, max(2, updates // 2), 1)["seconds_per_update"] for _ in range(2)]
+    return 1000 * statistics.median(rounds)
 
 
 if __name__ == "__main__":

@@ -108,3 +108,22 @@ def test_update_diagnosis_compares_with_cem_alone_and_reads_every_checkpoint(off
     assert {r["policy"] for r in rows} == {"offline", "trial 2", "trial 4"}
     # 20 frames of 4 trials, the last trial still pending (flushed every 3): all read; MC returns per trial
     assert sum(r["frames"] for r in rows if r["policy"] == "offline") == 20
+
+
+def test_image_probe_scores_the_camera_beside_the_arm_state_and_a_trained_policy(offline_images, tmp_path):
+    data, policy_dir = offline_images
+    out = tmp_path / "probe"
+    text = _script("image_probe.py", "--dataset", data, "--policy", policy_dir, "--steps", 4, "--eval_every", 2,
+                   "--batch_size", 8, "--policy_frames", 8, "--out", out)  # fmt: skip
+    r2 = r"-?\d+\.\d\d"
+    for row in ("arm state", "camera \\+ arm state", "arm state \\+ object poses", "the policy, as deployed",
+                "the policy, images shuffled", "the policy, arm states shuffled"):  # fmt: skip
+        assert re.search(rf"\| {row} \|( {r2} \|){{7}}$", text, re.M), text
+    assert re.search(rf"\| R\^2 \|( {r2} \|){{4}}$", text, re.M), text  # the camera's localisation of the poses
+    result = json.loads((out / "image_probe.json").read_text())
+    # a learning curve per probe, evaluated at steps 2 and 4 on held-out episodes
+    assert sorted({(c["row"], c["step"]) for c in result["curves"]})[:2] == [("arm state", 2), ("arm state", 4)]
+    assert len(result["curves"]) == 8
+    assert (out / "image_probe.png").stat().st_size > 5000
+    res = run_script_warm(EXPERIMENTS / "image_probe.py", "--dataset", tmp_path, "--out", out)
+    assert res.returncode != 0 and "has no data/*/*.parquet" in res.stderr
