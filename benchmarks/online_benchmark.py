@@ -62,7 +62,7 @@ def bench(kind: str, args: argparse.Namespace, work: Path, tasks: list[str]) -> 
     dims = [int(d) for d in args.mlp_hidden_dims.split(",")]
     policy_dir, data = make_policy_dir(kind, work, tasks, dims)
     cfg = FinetuneConfig.build(policy_dir, args.task, work / f"run_{kind}", prior_root=data, eval_episodes=0,
-                               batch_size=args.batch_size)  # fmt: skip
+                               batch_size=args.batch_size, preset=args.preset)  # fmt: skip
     ft = Finetuner(cfg)
     env, rng = ft.env, np.random.default_rng(0)
     obs = env.external_reset()
@@ -88,6 +88,10 @@ def bench(kind: str, args: argparse.Namespace, work: Path, tasks: list[str]) -> 
     t0 = time.perf_counter()
     ft.train(args.updates)
     t_update = (time.perf_counter() - t0) / args.updates
+    t0 = time.perf_counter()  # the part of an update that is not the networks: sampling the buffers, preprocessing
+    for _ in range(args.updates):
+        ft.next_batch(ft.cfg.batch_size - ft.prior_batch)
+    t_batch = (time.perf_counter() - t0) / args.updates
     ft.env.close()
     return {
         "kind": kind,
@@ -96,6 +100,7 @@ def bench(kind: str, args: argparse.Namespace, work: Path, tasks: list[str]) -> 
         "env_ms": 1000 * t_env / args.steps,
         "bytes_per_transition": ft.buffer.nbytes / len(ft.buffer),
         "update_ms": 1000 * t_update,
+        "batch_ms": 1000 * t_batch,
     }
 
 
@@ -111,6 +116,8 @@ def main():
     ap.add_argument("--tasks", default="train", help="prior tasks of the tiny dataset the policy is built from")
     ap.add_argument("--task", default="duck_in_box", help="the fine-tuning target")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--preset", default="default", help="ariel-finetune's --preset: default (TD advantage, the anchor) "
+                    "or paper (AWAC's update as offline, the loss train_throughput.py times)")  # fmt: skip
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     import datasets
@@ -131,7 +138,7 @@ def main():
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f"torch threads: {args.threads}; {args.steps} env steps, {args.updates} updates at batch "
-          f"{args.batch_size} per kind")  # fmt: skip
+          f"{args.batch_size} per kind; --preset={args.preset}")  # fmt: skip
     print("| policy | policy step (ms) | env step (ms) | env + policy (ms) | replay bytes / transition | update (ms) |")
     print("|---|---:|---:|---:|---:|---:|")
     for r in rows:
@@ -141,8 +148,9 @@ def main():
         if r["kind"] == "image":  # the bar of issue 25, item 3: the whole update against the bare one
             bare = update_only_ms(args.batch_size, args.updates)
             print(f"\nariel-finetune's CNN update, sampling its buffers included: {r['update_ms']:.1f} ms at batch "
-                  f"{args.batch_size}; train_throughput.py's CNN update alone on ready tensors: {bare:.1f} ms "
-                  f"({100 * bare / r['update_ms']:.0f} % of the update-only rate)")  # fmt: skip
+                  f"{args.batch_size}, of which {r['batch_ms']:.1f} ms sampling and preprocessing the batch "
+                  f"({100 * r['batch_ms'] / r['update_ms']:.0f} %); train_throughput.py's CNN update alone on ready "
+                  f"tensors: {bare:.1f} ms ({100 * bare / r['update_ms']:.0f} % of the update-only rate)")  # fmt: skip
 
 
 def update_only_ms(batch_size: int, updates: int) -> float:

@@ -78,7 +78,8 @@ def test_online_benchmark_prints_step_update_and_memory_figures():
                   "--buffer_frames", 80, "--tasks", "duck_in_bowl")  # fmt: skip
     for name in ("CNN 48x48 + state", "state MLP 512-512-512"):
         assert re.search(rf"\| {re.escape(name)} \| [\d.]+ \| [\d.]+ \| [\d.]+ \| \d+ \| [\d.]+ \|", out), out
-    assert re.search(r"CNN update alone on ready tensors: [\d.]+ ms \(\d+ % of the update-only rate\)", out), out
+    assert re.search(r"of which [\d.]+ ms sampling and preprocessing the batch \(\d+ %\); train_throughput.py's CNN "
+                     r"update alone on ready tensors: [\d.]+ ms \(\d+ % of the update-only rate\)", out), out
 
 
 def test_resume_startup_prints_resume_and_import_times(offline):

@@ -238,15 +238,8 @@ class Finetuner:
         self.policy.train()
         info = {}
         grad_clip = self.policy.config.grad_clip_norm
-        columns = self.policy.config.next_observations == "columns"
         for _ in range(steps):
-            parts = [self.buffer.sample(online_batch, self.rng, where=self.method.learns_from)] if online_batch else []
-            if self.prior_batch:
-                parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
-            raw = to_policy_batch(parts, self.obs_keys, next_columns=columns)
-            batch = self.pre(raw)
-            if "mc_return" in raw:  # Cal-QL's floor: LeRobot's processors pass on only the keys they know
-                batch["mc_return"] = raw["mc_return"].to(batch[REWARD].device)
+            batch = self.next_batch(online_batch)
             loss, info = self.policy.forward(batch, anchor=self.actors.anchor, anchor_weight=cfg.actor_anchor)
             self.optimizer.zero_grad()
             loss.backward()
@@ -259,6 +252,17 @@ class Finetuner:
             self.state.updates += 1
         keys = ("critic_loss", "policy_loss", "q1", "advantage", "perturbation_novelty", "calql_penalty")
         return {k: info[k] for k in keys if k in info}
+
+    def next_batch(self, online_batch: int) -> dict:
+        """One preprocessed training batch: ``online_batch`` online transitions and the rest prior ones."""
+        parts = [self.buffer.sample(online_batch, self.rng, where=self.method.learns_from)] if online_batch else []
+        if self.prior_batch:
+            parts.append(prior_sample(self.prior, self.prior_batch, self.rng, self.z_dim, self.prior_columns))
+        raw = to_policy_batch(parts, self.obs_keys, next_columns=self.policy.config.next_observations == "columns")
+        batch = self.pre(raw)
+        if "mc_return" in raw:  # Cal-QL's floor: LeRobot's processors pass on only the keys they know
+            batch["mc_return"] = raw["mc_return"].to(batch[REWARD].device)
+        return batch
 
     def evaluate(self, directions: tuple[str, ...] = DIRECTIONS) -> dict:
         """Episodic evaluation of the forward and backward controllers as deployed: each episode's z drawn
