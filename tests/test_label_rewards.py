@@ -132,3 +132,22 @@ def test_label_errors(demos, tmp_path):
         res = run_cli_warm("ariel-dataset", "label-rewards", *paths, *flags)
         assert res.returncode == 2 and res.stderr.strip().splitlines() == [f"ariel-dataset: error: {message}"]
     assert not (tmp_path / "o").exists()
+
+
+def test_next_observations_refuse_video_and_existing_columns(tmp_path):
+    """A video camera has no column to hold s', and a dataset that has s' already is not given a second one."""
+    from types import SimpleNamespace
+
+    from dataset_tools.inspect import DatasetError
+    from dataset_tools.label_rewards import next_observation_columns
+
+    video = {"dtype": "video", "shape": (48, 48, 3), "names": ["height", "width", "channels"]}
+    state = {"dtype": "float32", "shape": (16,), "names": None}
+    last = np.array([False, True])
+    ds = SimpleNamespace(root=tmp_path, meta=SimpleNamespace(features={"observation.images.top": video,
+                                                                       "observation.state": state}))  # fmt: skip
+    with pytest.raises(DatasetError, match=r"stores \['observation.images.top'\] as video.*--dataset.video=false"):
+        next_observation_columns(ds, last)
+    ds.meta.features = {"observation.state": state, "observation.next_state": state}
+    with pytest.raises(DatasetError, match=r"already has \['observation.next_state'\]"):
+        next_observation_columns(ds, last)
