@@ -232,8 +232,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.policy is not None:
         finals += policy_rows(args.policy, args.dataset, args.policy_frames, args.seed)
 
+    on_policy = f"; the policy rows on {args.policy_frames} dataset frames" if args.policy is not None else ""
     print(f"\nheld-out R^2 after {args.steps} steps at batch {args.batch_size} ({len(train)} training frames, "
-          f"{len(test)} held-out); the policy rows on {args.policy_frames} dataset frames\n")  # fmt: skip
+          f"{len(test)} held-out){on_policy}\n")  # fmt: skip
     print("| probe | " + " | ".join(DIMS) + " |")
     print("|---" * (len(DIMS) + 1) + "|")
     for row in finals:
