@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -146,20 +145,19 @@ def main():
               f"{r['bytes_per_transition']:.0f} | {r['update_ms']:.1f} |")  # fmt: skip
     for r in rows:
         if r["kind"] == "image":  # the bar of issue 25, item 3: the whole update against the bare one
-            bare = update_only_ms(args.batch_size, args.updates)
+            bare = update_only_ms(args)
             print(f"\nariel-finetune's CNN update, sampling its buffers included: {r['update_ms']:.1f} ms at batch "
                   f"{args.batch_size}, of which {r['batch_ms']:.1f} ms sampling and preprocessing the batch "
                   f"({100 * r['batch_ms'] / r['update_ms']:.0f} %); train_throughput.py's CNN update alone on ready "
                   f"tensors: {bare:.1f} ms ({100 * bare / r['update_ms']:.0f} % of the update-only rate)")  # fmt: skip
 
 
-def update_only_ms(batch_size: int, updates: int) -> float:
-    """train_throughput.py's CNN update at this batch (its timing loop on ready tensors), ms: median of 2 rounds."""
+def update_only_ms(args) -> float:
+    """train_throughput.py's CNN update at this batch, ms (``train_loader.py``'s timing of it)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from train_throughput import time_ariel
+    from train_loader import update_only_rate
 
-    rounds = [time_ariel("cnn", batch_size, 48, max(2, updates // 2), 1)["seconds_per_update"] for _ in range(2)]
-    return 1000 * statistics.median(rounds)
+    return 1000 * args.batch_size / update_only_rate(args)
 
 
 if __name__ == "__main__":

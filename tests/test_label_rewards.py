@@ -95,6 +95,21 @@ def test_next_observation_columns(demos, tmp_path):
             torch.testing.assert_close(row[f"observation.next_{key}"], after[f"observation.{key}"])
     # every labelled success is a transition with its own s' (columns: no padding to leave out)
     assert [i for i, r in enumerate(rows) if r["next.reward"] > 0] == [2, 3, 13, 14]
+    # and the critic trains on all of them, the episodes' last frames included: a policy reading s' from the
+    # columns keeps every frame of a batch of the whole dataset in its critic loss
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    from lerobot_ariel.policies.ariel import ARIELConfig
+
+    cfg = ARIELConfig(device="cpu", next_observations="columns", hidden_dims=[16], push_to_hub=False)
+    policy = make_policy(cfg, ds_meta=ds.meta)
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=ds.meta.stats)
+    keys = ["observation.images.top", "observation.state", "observation.next_images.top", "observation.next_state",
+            "action", "next.reward", "next.done"]  # fmt: skip
+    batch = {k: torch.stack([torch.as_tensor(r[k]) for r in rows]) for k in keys}
+    batch["task"] = [r["task"] for r in rows]
+    _, info = policy.forward(pre(batch))
+    assert info["valid_next"] == 1.0 and info["reward"] == pytest.approx(4 / len(rows))
     assert "observation.next_state" in ds.meta.stats
     assert _tool("validate", f"--dataset.root={out}").returncode == 0
     res = run_cli_warm("ariel-dataset", "label-rewards", f"--dataset.root={out}", f"--output.root={tmp_path / 'again'}",
