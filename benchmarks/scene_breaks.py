@@ -2,11 +2,12 @@
 settings: the counterfactual behind ``unscheduled_resets.py``'s finding that most breaks are objects
 flung out of the closing gripper during fast arm moves.
 
-Each variant runs the same offline (or fine-tuned) policy reset-free with CEM over z and no gradient
-updates (``ariel-finetune --updates_per_trajectory=0``), the same seed, ``--trials`` trials, and counts the
-unscheduled resets and the successes per direction. Only the scene differs, so the difference is the
-simulator's, not the policy's (the policy was trained on the default scene: a changed scene also changes
-its success rate, printed beside).
+Each variant runs the same offline (or fine-tuned) policy reset-free with CEM over z and, by default, no
+gradient updates (``ariel-finetune --updates_per_trajectory=0``; ``--updates_per_trajectory=10`` adds the
+cpu scale's updates, which move the policy away from the one the scene was measured with), the same seed,
+``--trials`` trials, and counts the unscheduled resets and the successes per direction. Only the scene
+differs, so the difference is the simulator's, not the policy's (the policy was trained on the default
+scene: a changed scene also changes its success rate, printed beside).
 
     python benchmarks/scene_breaks.py --policy <pretrained_model> --prior <prior dataset> --task teddy_in_bowl \
         --trials 200 --variants default,grip,guard
@@ -37,6 +38,11 @@ VARIANTS = {
     "guard": SceneSettings(
         robot=replace(RobotSettings(), workspace_low=(0.42, 0.10, -0.362), workspace_high=(0.78, 0.38, -0.08))
     ),  # fmt: skip
+    # the scene until 2026-12-22: a closed gripper moves as fast as an open one (7 cm per axis and action,
+    # up to 2.9 m/s on a diagonal), not at most 4 cm per action (RobotSettings.carry_xyz_step)
+    "full_speed_carry": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=None)),
+    # a closed gripper at most 3 cm per action
+    "carry3": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.03)),
     # softer arm motors: the same targets, reached with less acceleration
     "soft": SceneSettings(robot=replace(RobotSettings(), arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),
 }
@@ -50,7 +56,8 @@ def run_variant(name: str, args) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         cfg = FinetuneConfig.build(
             args.policy, args.task, Path(tmp) / "run", prior_root=args.prior, total_trials=args.trials,
-            external_reset_every=args.external_reset_every, updates_per_trajectory=0, eval_episodes=0,
+            external_reset_every=args.external_reset_every, updates_per_trajectory=args.updates_per_trajectory,
+            warmup_trajectories=args.warmup_trajectories, eval_episodes=0,
             seed=args.seed, explore=args.explore,
         )  # fmt: skip
         ft = Finetuner(cfg, env=SimTrialEnv(args.task, obs_type="state", seed=args.seed, scene_settings=VARIANTS[name]))
@@ -80,6 +87,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--explore", type=int, default=1,
                     help="1: sample actions (--preset=paper), 0: the mean (ariel-finetune's default)")
+    ap.add_argument("--updates_per_trajectory", type=int, default=0,
+                    help="0: CEM alone, the scene's own effect; the default's 10 also counts what the updates do")
+    ap.add_argument("--warmup_trajectories", type=int, default=50,
+                    help="trials before the first update (the cpu scale's)")
     ap.add_argument("--variants", default=",".join(VARIANTS), help=f"comma list of {', '.join(VARIANTS)}")
     args = ap.parse_args(argv)
     names = args.variants.split(",")
@@ -87,7 +98,8 @@ def main(argv: list[str] | None = None) -> None:
     if unknown:
         raise SystemExit(f"unknown variant(s) {unknown}: choose from {', '.join(VARIANTS)}")
     acting = "sampled actions" if args.explore else "mean actions"
-    print(f"| scene ({args.task}, {args.trials} trials, {acting}, seed {args.seed}) | unscheduled resets | causes | "
+    print(f"| scene ({args.task}, {args.trials} trials, {acting}, {args.updates_per_trajectory} updates per trial, "
+          f"seed {args.seed}) | unscheduled resets | causes | "
           "forward successes | backward successes | seconds |")  # fmt: skip
     print("|---|---:|---|---|---|---:|")
     for name in names:

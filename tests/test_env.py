@@ -163,3 +163,37 @@ def test_constructor_seed_seeds_the_first_reset(make_env):
     np.testing.assert_array_equal(obs_a["environment_state"], obs_b["environment_state"])
     obs_a2, _ = a.reset()  # later resets continue the seeded stream, as gymnasium's do
     assert not np.array_equal(obs_a2["environment_state"], obs_a["environment_state"])
+
+
+def test_carrying_step_is_limited_only_while_the_gripper_is_closed(make_env):
+    from dataclasses import replace
+
+    from lerobot_ariel.sim.robot import RobotSettings
+    from lerobot_ariel.sim.scene import SceneSettings
+
+    limit = 0.04
+    env = make_env(task="duck_in_bowl", obs_type="state",
+                   scene_settings=SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=limit)))  # fmt: skip
+    env.reset(seed=0)
+    robot = env.scene.robot
+    targets = []
+    solve = robot.inverse_kinematics
+    robot.inverse_kinematics = lambda pos, orn: (targets.append(np.asarray(pos)), solve(pos, orn))[1]
+
+    def commanded_step(action) -> float:
+        before, _ = robot.tcp_pose()
+        env.step(np.asarray(action, dtype=np.float32))
+        return float(np.linalg.norm(targets[-1] - before))
+
+    scale = RobotSettings().xyz_action_scale
+    # open: the full diagonal step, 7 cm per axis (from the neutral pose it stays inside the workspace)
+    assert commanded_step([0.5, 0.5, 0.5, 0, 0, 0, 1]) == pytest.approx(np.sqrt(3) * 0.5 * scale, rel=1e-6)
+    # the action that closes the gripper, and every one while it stays closed, is cut to the limit's length...
+    assert commanded_step([-0.5, -0.5, -0.5, 0, 0, 0, -1]) == pytest.approx(limit, rel=1e-6)
+    assert commanded_step([0.5, -0.5, 0.5, 0, 0, 0, 0]) == pytest.approx(limit, rel=1e-6)
+    # ...in the commanded direction, and a step already shorter than the limit is left as it is
+    before, _ = robot.tcp_pose()
+    env.step(np.array([0.3, 0, 0, 0, 0, 0, 0], dtype=np.float32))
+    np.testing.assert_allclose(targets[-1] - before, [0.3 * scale, 0, 0], atol=1e-9)
+    # open again: full speed
+    assert commanded_step([0.5, 0.5, -0.5, 0, 0, 0, 1]) == pytest.approx(np.sqrt(3) * 0.5 * scale, rel=1e-6)

@@ -784,3 +784,33 @@ def test_a_bus_failure_mid_run_holds_the_arm_keeps_the_trials_and_the_run_resume
     assert resumed.state.trial == 5
     assert np.abs(servos.arm_deg() - np.asarray(WidowXConfig(port="x").park_joints_deg)).max() <= 2.0
     assert all(servos.last_value("Torque_Enable", i) == 0 for i in IDS.values()), "parked, then released"
+
+
+def test_the_controller_limits_a_closed_grippers_step_as_the_sim_does():
+    """widowx and widowx_sim carry an object as slowly as the gym env does (RobotSettings.carry_xyz_step): a
+    full-scale step is cut to the limit's length while the gripper is closed or closing, not while it is open."""
+    limits = WidowXLimits(max_joint_step_deg=30.0)
+    assert limits.carry_xyz_step == pytest.approx(0.04)
+    ctl = widowx_module.ArmController(limits)
+    joints = ctl.neutral_joints()
+
+    def step(action) -> tuple[np.ndarray, bool]:
+        nonlocal joints
+        before = ctl.tcp_pose(joints)[0]
+        cmd = ctl.command(dict(zip(ROBOT_ACTION_NAMES, action, strict=True)), joints)
+        joints = cmd.joints
+        return ctl.tcp_pose(joints)[0] - before, cmd.gripper_open
+
+    open_move, is_open = step([0.5, 0.5, 0.5, 0.0, 0.0, 0.0, 1.0])
+    assert is_open and np.linalg.norm(open_move) == pytest.approx(np.sqrt(3) * 0.5 * limits.xyz_action_scale, abs=1e-3)
+    closing, is_open = step([-0.5, -0.5, -0.5, 0.0, 0.0, 0.0, -1.0])
+    assert not is_open and np.linalg.norm(closing) == pytest.approx(0.04, abs=1e-3)
+    np.testing.assert_allclose(closing / np.linalg.norm(closing), -np.ones(3) / np.sqrt(3), atol=0.02)
+    held, is_open = step([0.5, -0.5, 0.5, 0.0, 0.0, 0.0, 0.0])  # the gripper holds: still closed, still limited
+    assert not is_open and np.linalg.norm(held) == pytest.approx(0.04, abs=1e-3)
+    unlimited = widowx_module.ArmController(WidowXLimits(max_joint_step_deg=30.0, carry_xyz_step=None))
+    q = unlimited.neutral_joints()
+    cmd = unlimited.command(dict(zip(ROBOT_ACTION_NAMES, [-0.5, -0.5, -0.5, 0, 0, 0, -1.0], strict=True)), q)
+    assert np.linalg.norm(unlimited.tcp_pose(cmd.joints)[0] - unlimited.tcp_pose(q)[0]) > 0.055
+    with pytest.raises(ArielError, match="carry_xyz_step must be a positive distance"):
+        WidowXLimits(carry_xyz_step=0.0)

@@ -28,6 +28,11 @@ class RobotSettings:
     # Per-step limits of the end-effector delta for an action of magnitude 1.
     xyz_action_scale: float = 0.07
     rot_action_scale: float = 0.2
+    # While the gripper is closed the tool moves at most this far per action (metres, the length of the xyz
+    # step; None: no limit). A full-scale move with an object in the fingers throws it out of the arm's reach,
+    # the main reason the reset-free scene needs a person (RESULTS, unscheduled resets); the approach and
+    # the small placing moves keep their speed.
+    carry_xyz_step: float | None = 0.04
     # Box the tool centre point is clipped to (world frame).
     workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.362)
     workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
@@ -173,17 +178,23 @@ class WidowX250:
         """Set motor targets for a 7-D action in [-1, 1]; returns how many substeps to simulate."""
         s = self.settings
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        pos, orn = self.tcp_pose()
-        target = np.clip(pos + a[:3] * s.xyz_action_scale, s.workspace_low, s.workspace_high)
-        delta = p.getQuaternionFromEuler((a[3:6] * s.rot_action_scale).tolist())
-        _, target_orn = p.multiplyTransforms((0, 0, 0), delta, (0, 0, 0), orn.tolist())
-        self._command_arm(self.inverse_kinematics(target, target_orn))
-        substeps = self.sim.physics.substeps_per_action
         want_open = self.gripper_open
         if a[6] > s.gripper_threshold:
             want_open = True
         elif a[6] < -s.gripper_threshold:
             want_open = False
+        step = a[:3] * s.xyz_action_scale
+        # the action that closes the gripper is limited too: the fingers close during its substeps
+        if not want_open and s.carry_xyz_step is not None:
+            length = float(np.linalg.norm(step))
+            if length > s.carry_xyz_step:
+                step *= s.carry_xyz_step / length
+        pos, orn = self.tcp_pose()
+        target = np.clip(pos + step, s.workspace_low, s.workspace_high)
+        delta = p.getQuaternionFromEuler((a[3:6] * s.rot_action_scale).tolist())
+        _, target_orn = p.multiplyTransforms((0, 0, 0), delta, (0, 0, 0), orn.tolist())
+        self._command_arm(self.inverse_kinematics(target, target_orn))
+        substeps = self.sim.physics.substeps_per_action
         if want_open != self.gripper_open:
             self.gripper_open = want_open
             self._command_gripper()

@@ -8,7 +8,9 @@ It reaches the joints through one ``RobotProcessorPipeline`` of LeRobot's end-ef
 (``robots/so_follower/robot_kinematic_processor.py``) on LeRobot's placo kinematics:
 
     ArielActionToEEDelta        ours: the sim's world-frame rotation delta as the body-frame rotation vector
-                                that EEReferenceAndDelta applies (R_new = R_delta R = R (R^T R_delta R))
+                                that EEReferenceAndDelta applies (R_new = R_delta R = R (R^T R_delta R)),
+                                and the sim's carrying limit: with the gripper closed (or closing) the xyz
+                                step is at most ``WidowXLimits.carry_xyz_step`` long
     EEReferenceAndDelta         LeRobot: target pose = current pose (FK of the measured joints) + delta
     EEBoundsAndSafety           LeRobot: the target position clipped to the workspace box
     GripperCommandToFinger      ours: the sim's latched open/close command, not LeRobot's velocity
@@ -91,12 +93,19 @@ def parse_action(action: Any) -> np.ndarray:
 @dataclass
 class ArielActionToEEDelta(RobotActionProcessorStep):
     kinematics: WidowXKinematics
-    rot_action_scale: float
+    limits: WidowXLimits
+    gripper: GripperCommandToFinger  # its latched state: a closed gripper's step is limited as in the sim
 
     def action(self, action: dict) -> dict:
         a = np.asarray([action.pop(k) for k in ROBOT_ACTION_NAMES], dtype=float)
+        lim = self.limits
+        closing = a[6] < -lim.gripper_threshold or (a[6] <= lim.gripper_threshold and not self.gripper.is_open)
+        if closing and lim.carry_xyz_step is not None:
+            length = float(np.linalg.norm(a[:3])) * lim.xyz_action_scale
+            if length > lim.carry_xyz_step:
+                a[:3] *= lim.carry_xyz_step / length
         rot = self.kinematics.forward_kinematics(_joints(self.transition.get("observation")))[:3, :3]
-        quat = p.getQuaternionFromEuler(a[3:6] * self.rot_action_scale)  # the sim's delta (sim/robot.py)
+        quat = p.getQuaternionFromEuler(a[3:6] * lim.rot_action_scale)  # the sim's delta (sim/robot.py)
         w_world = Rotation.from_matrix(np.asarray(p.getMatrixFromQuaternion(quat)).reshape(3, 3)).as_rotvec()
         w_body = rot.T @ w_world
         action.update(enabled=True, target_x=a[0], target_y=a[1], target_z=a[2],
@@ -257,7 +266,7 @@ class ArmController:
         s = self.limits.xyz_action_scale
         self.pipeline = RobotProcessorPipeline[tuple[dict, dict], dict](
             steps=[
-                ArielActionToEEDelta(self.kinematics, self.limits.rot_action_scale),
+                ArielActionToEEDelta(self.kinematics, self.limits, self.gripper),
                 EEReferenceAndDelta(
                     self.kinematics, {"x": s, "y": s, "z": s}, list(ARM_JOINTS), use_latched_reference=False
                 ),  # fmt: skip
