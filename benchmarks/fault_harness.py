@@ -84,6 +84,10 @@ class Episode:
         s.torque_drops.clear()
         s.packets = 0
         self.start_pose, self.held = s.arm_deg(), held
+        if held and np.abs(self.start_pose - np.asarray(r.config.park_joints_deg)).max() <= PARK_TOLERANCE_DEG:
+            # until 2026-12-22 seed 0's first session was refused every step and held the arm at its parking
+            # pose, where a torque-off harms nothing: a connect that dropped a held arm went unseen
+            raise RuntimeError(f"seed {seed}: the held arm is at its parking pose, so the held case tests nothing")
 
     def run(self, signals_at: dict[int, list[int]] | None = None) -> str:
         """The episode; its ending: completed, held (bus failure), parked (a signal), emergency."""

@@ -437,6 +437,42 @@ def test_connecting_to_an_arm_that_holds_its_pose_does_not_drop_it(robot, servos
     assert np.abs(arm_deg(servos) - np.asarray(again.config.park_joints_deg)).max() <= again.config.settle_tolerance_deg
 
 
+@pytest.mark.parametrize("settings", ["unreadable", "different"])
+def test_a_held_arm_whose_motor_settings_cannot_be_kept_is_not_dropped(robot, servos, monkeypatch, settings):
+    """Configuring the motors' EEPROM needs the torque off. For an arm that holds its pose (left so by a fault)
+    whose settings cannot be read (a bus burst) or differ, the connect is refused in one line and the torque
+    stays on; before 2026-12-22 an unreadable one was configured, and the arm fell."""
+    from _fake_dynamixel import REG
+
+    robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.0) | {"ee_z.vel": -1.0})
+    servos.fail_writes_of = "Goal_Position"
+    with pytest.raises(WidowXBusError):
+        robot.send_action(dict.fromkeys(ROBOT_ACTION_NAMES, 0.3))
+    robot.disconnect()  # held, torque on
+    servos.fail_writes_of = None
+    held, n = arm_deg(servos), len(servos.log)
+    again = WidowX(robot.config)
+    if settings == "unreadable":
+        read = again.bus.read
+
+        def failing_read(register, motor, **kw):
+            if register == "Drive_Mode":
+                raise ConnectionError("[fake] comm result -3001")
+            return read(register, motor, **kw)
+
+        monkeypatch.setattr(again.bus, "read", failing_read)
+        why = "failed while reading the motors' settings of an arm that holds its pose"
+    else:
+        servos.table[IDS["elbow"]][REG["Velocity_Limit"]] = 300
+        why = "settings differ from what this robot needs.*power-cycle"
+    with pytest.raises(ArielError, match=why) as err:
+        again.connect()
+    assert "\n" not in str(err.value)
+    assert not [ins for ins in servos.log[n:] if ins.name == "Torque_Enable" and 0 in ins.values], "torque stayed on"
+    assert all(servos.get(i, "Torque_Enable") == 1 for i in IDS.values()) and np.allclose(arm_deg(servos), held)
+    assert not again.bus.is_connected
+
+
 def test_one_process_per_serial_port(robot, servos):
     from lerobot_ariel.ownership import OwnedElsewhereError
 

@@ -56,7 +56,7 @@ class WidowXLimits:
     # An action of magnitude 1 moves the tool centre point this far / turns it this much (rad) per step
     xyz_action_scale: float = _SIM.xyz_action_scale
     rot_action_scale: float = _SIM.rot_action_scale
-    # While the gripper is closed the tool moves at most this far per command (metres; none: no limit): the
+    # While the gripper is closed the tool moves at most this far per command (metres; null: no limit): the
     # sim's carrying limit, which keeps a held object in the fingers (sim/robot.py RobotSettings)
     carry_xyz_step: float | None = _SIM.carry_xyz_step
     gripper_threshold: float = _SIM.gripper_threshold  # gripper.vel > t opens, < -t closes, else holds
@@ -99,8 +99,8 @@ class WidowXLimits:
             raise ArielError("--robot.limits.finger_closed/finger_open: need 0 <= closed < open <= 0.04 m")
         if self.carry_xyz_step is not None and not self.carry_xyz_step > 0:
             raise ArielError(
-                f"--robot.limits.carry_xyz_step must be a positive distance in metres (or none for no limit), "
-                f"got {self.carry_xyz_step}"
+                f"--robot.limits.carry_xyz_step must be a positive distance in metres, "
+                f"got {self.carry_xyz_step} (null for no limit)"
             )
         if self.xyz_action_scale <= 0 or self.rot_action_scale < 0 or self.ik_iterations < 1 or self.ik_restarts < 0:
             raise ArielError(

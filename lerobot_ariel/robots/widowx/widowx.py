@@ -147,7 +147,7 @@ class WidowX(Robot):
                 logger.info("The motors' calibration differs from the calibration file, or there is no file")
                 self.calibrate()
                 torque_was_on = False  # calibrating leaves it off
-            self.configure()
+            self.configure(holding=torque_was_on)
             for cam in self.cameras.values():
                 cam.connect()
         except BaseException:
@@ -312,7 +312,7 @@ class WidowX(Robot):
             self.bus.write("Drive_Mode", motor, cal.drive_mode)
         self.bus.write_calibration(calibration)
 
-    def configure(self) -> None:
+    def configure(self, holding: bool | None = None) -> None:
         """Operating modes, profiles, shadows (EEPROM: written with the torque off, which comes back on).
 
         Arm: position mode (3), as Interbotix's ``modes.yaml``, not koch_follower's extended position: the
@@ -325,9 +325,19 @@ class WidowX(Robot):
         (Interbotix's own PWM-mode gripper has no position to map).
 
         The EEPROM part needs the torque off, so it runs only where the motors differ from it: an arm that
-        already holds its pose (left so by a fault) keeps holding it. The goals are set to where the joints
-        are before the torque comes on, so switching it on moves nothing."""
-        if not self._eeprom_matches():
+        already holds its pose (left so by a fault; ``holding``, read from the motors when not given) keeps
+        holding it, and if its settings cannot be read or differ, the connect is refused with the torque on
+        (switching it off would drop the arm). The goals are set to where the joints are before the torque
+        comes on, so switching it on moves nothing."""
+        if holding is None:
+            holding = self._torque_is_on()
+        if not self._eeprom_matches(holding):
+            if holding:
+                raise ArielError(
+                    f"{self}: the arm holds its pose with torque on, and its motors' settings differ from what "
+                    f"this robot needs; writing them needs the torque off, which would drop the arm. Support the "
+                    f"arm, power-cycle it, then connect again"
+                )
             self.bus.disable_torque(num_retry=self.config.bus_retries)
             self.bus.configure_motors()  # Return_Delay_Time 0
             for motor in self.bus.motors:
@@ -347,8 +357,9 @@ class WidowX(Robot):
             self.bus.sync_write("Goal_Position", present, num_retry=self.config.bus_retries)
         self.bus.enable_torque(num_retry=self.config.bus_retries)
 
-    def _eeprom_matches(self) -> bool:
-        """Whether every motor already holds what configure() would write to its EEPROM."""
+    def _eeprom_matches(self, holding: bool) -> bool:
+        """Whether every motor already holds what configure() would write to its EEPROM. Unreadable: False
+        for an arm at rest (configure it); for one that holds its pose, the bus's error (the torque stays on)."""
         try:
             for motor in self.bus.motors:
                 want = {"Drive_Mode": DRIVE_MODES[motor], "Operating_Mode": OperatingMode.POSITION.value,
@@ -358,7 +369,12 @@ class WidowX(Robot):
             shadows = all(self.bus.read("Secondary_ID", s, normalize=False) == self.bus.motors[m].id
                           for s, m in SHADOWS.items())  # fmt: skip
             return shadows and self.bus.read("PWM_Limit", GRIPPER, normalize=False) == self.config.gripper_pwm_limit
-        except Exception:  # noqa: BLE001 - unreadable: configure it
+        except Exception as e:  # noqa: BLE001 - unreadable: configure an arm at rest
+            if holding:
+                raise ArielError(
+                    f"the Dynamixel bus failed while reading the motors' settings of an arm that holds its pose "
+                    f"({one_line(e)}); the torque stays on. Check the cable and the power, then connect again"
+                ) from e
             return False
 
     def setup_motors(self) -> None:
