@@ -70,6 +70,7 @@ class Episode:
         s.set_pose(r.config.park_joints_deg)
         if held:  # a first session that the bus failed in mid-trial: the arm holds where it was
             r.connect()
+            r.move_to_neutral()  # from the parking pose every step of a trial is refused (outside the box)
             for _ in range(3):
                 r.send_action(self.rng.uniform(-1, 1, 7))
             s.fail_reads = True
@@ -85,8 +86,8 @@ class Episode:
         s.packets = 0
         self.start_pose, self.held = s.arm_deg(), held
         if held and np.abs(self.start_pose - np.asarray(r.config.park_joints_deg)).max() <= PARK_TOLERANCE_DEG:
-            # until 2026-12-22 seed 0's first session was refused every step and held the arm at its parking
-            # pose, where a torque-off harms nothing: a connect that dropped a held arm went unseen
+            # until 2026-12-22 the first session's steps were all refused from the parking pose, and the arm
+            # was held there, where a torque-off harms nothing: a connect that dropped a held arm went unseen
             raise RuntimeError(f"seed {seed}: the held arm is at its parking pose, so the held case tests nothing")
 
     def run(self, signals_at: dict[int, list[int]] | None = None) -> str:

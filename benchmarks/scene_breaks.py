@@ -38,10 +38,9 @@ VARIANTS = {
     "guard": SceneSettings(
         robot=replace(RobotSettings(), workspace_low=(0.42, 0.10, -0.362), workspace_high=(0.78, 0.38, -0.08))
     ),  # fmt: skip
-    # the scene until 2026-12-22: a closed gripper moves as fast as an open one (7 cm per axis and action,
-    # up to 2.9 m/s on a diagonal), not at most 4 cm per action (RobotSettings.carry_xyz_step)
-    "full_speed_carry": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=None)),
-    # a closed gripper at most 3 cm per action
+    # a closed gripper moves at most 4 cm per action (RobotSettings.carry_xyz_step), an open one as fast as
+    # before (7 cm per axis and action, up to 2.9 m/s on a diagonal)
+    "carry": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.04)),
     "carry3": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.03)),
     # softer arm motors: the same targets, reached with less acceleration
     "soft": SceneSettings(robot=replace(RobotSettings(), arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),

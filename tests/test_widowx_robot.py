@@ -823,10 +823,11 @@ def test_a_bus_failure_mid_run_holds_the_arm_keeps_the_trials_and_the_run_resume
 
 
 def test_the_controller_limits_a_closed_grippers_step_as_the_sim_does():
-    """widowx and widowx_sim carry an object as slowly as the gym env does (RobotSettings.carry_xyz_step): a
-    full-scale step is cut to the limit's length while the gripper is closed or closing, not while it is open."""
-    limits = WidowXLimits(max_joint_step_deg=30.0)
-    assert limits.carry_xyz_step == pytest.approx(0.04)
+    """With --robot.limits.carry_xyz_step, widowx and widowx_sim carry an object as slowly as the gym env does
+    with RobotSettings.carry_xyz_step: a full-scale step is cut to the limit's length while the gripper is closed
+    or closing, not while it is open. Off by default, as in the sim."""
+    assert WidowXLimits().carry_xyz_step is None
+    limits = WidowXLimits(max_joint_step_deg=30.0, carry_xyz_step=0.04)
     ctl = widowx_module.ArmController(limits)
     joints = ctl.neutral_joints()
 

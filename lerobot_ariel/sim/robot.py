@@ -29,10 +29,10 @@ class RobotSettings:
     xyz_action_scale: float = 0.07
     rot_action_scale: float = 0.2
     # While the gripper is closed the tool moves at most this far per action (metres, the length of the xyz
-    # step; None: no limit). A full-scale move with an object in the fingers throws it out of the arm's reach,
-    # the main reason the reset-free scene needs a person (RESULTS, unscheduled resets); the approach and
-    # the small placing moves keep their speed.
-    carry_xyz_step: float | None = 0.04
+    # step; None: no limit). A full-scale move with an object in the fingers throws it out of the arm's reach
+    # (RESULTS, unscheduled resets). Off by default: at 0.04 the forward success of the held-out sweep fell,
+    # and most of its resets were objects carried to the workspace's edge (RESULTS, "Issue 24, sixth session").
+    carry_xyz_step: float | None = None
     # Box the tool centre point is clipped to (world frame).
     workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.362)
     workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
