@@ -165,6 +165,55 @@ def test_constructor_seed_seeds_the_first_reset(make_env):
     assert not np.array_equal(obs_a2["environment_state"], obs_a["environment_state"])
 
 
+def test_a_closed_gripper_keeps_the_tool_in_the_carrying_box(make_env):
+    """With the gripper closed (or closing) the tool's x, y stay in RobotSettings.carry_xy_low/high, the spawn
+    area, so an object let go lands in reach; open, the tool goes on to the workspace's edge. From outside the
+    box (an object grasped there) a closed gripper moves in freely but never farther out."""
+    from dataclasses import replace
+
+    from lerobot_ariel.errors import ArielError
+    from lerobot_ariel.sim.robot import RobotSettings
+
+    env = make_env(task="duck_in_bowl", obs_type="state")
+    env.reset(seed=0)
+    robot = env.scene.robot
+    s = robot.settings
+    assert (s.carry_xy_low, s.carry_xy_high) == (env.scene.settings.spawn_low, env.scene.settings.spawn_high)
+    targets = []
+    solve = robot.inverse_kinematics
+    robot.inverse_kinematics = lambda pos, orn: (targets.append(np.asarray(pos)), solve(pos, orn))[1]
+
+    def step(action) -> tuple[np.ndarray, np.ndarray]:
+        before, _ = robot.tcp_pose()
+        env.step(np.asarray(action, dtype=np.float32))
+        return before, targets[-1]
+
+    scale = s.xyz_action_scale
+    before, target = step([1, 0, 0.5, 0, 0, 0, -1])  # closing, well inside: the whole step
+    np.testing.assert_allclose(target - before, [scale, 0, 0.5 * scale], atol=1e-9)
+    for _ in range(4):  # closed, on out in +x: stopped at the box's edge, y and z as commanded
+        before, target = step([1, 0.2, -0.5, 0, 0, 0, 0])
+    # (the tool may settle a hair past the edge it was sent to: then it is held where it is)
+    assert target[0] == pytest.approx(max(s.carry_xy_high[0], before[0])) == pytest.approx(s.carry_xy_high[0], abs=1e-3)
+    np.testing.assert_allclose(target[1:] - before[1:], [0.2 * scale, -0.5 * scale], atol=1e-9)
+    for _ in range(3):  # open: on to the workspace's edge
+        before, target = step([1, 0, 0, 0, 0, 0, 1])
+    assert target[0] == pytest.approx(s.workspace_high[0])
+    assert robot.tcp_pose()[0][0] > s.carry_xy_high[0] + 0.03
+    before, target = step([1, 0, 0, 0, 0, 0, -1])  # closing outside the box: no farther out...
+    assert target[0] <= before[0] + 1e-9
+    before, target = step([-0.5, 0, 0, 0, 0, 0, 0])  # ...but in, freely
+    assert target[0] == pytest.approx(before[0] - 0.5 * scale)
+    with pytest.raises(ArielError, match="carry_xy_low/carry_xy_high must both be None"):
+        replace(RobotSettings(), carry_xy_high=None)
+    free = make_env(task="duck_in_bowl", obs_type="state",
+                    scene_settings=replace(env.scene.settings, robot=replace(s, carry_xy_low=None, carry_xy_high=None)))  # fmt: skip
+    free.reset(seed=0)
+    for _ in range(5):
+        free.step(np.array([1, 0, 0, 0, 0, 0, -1], dtype=np.float32))
+    assert free.scene.robot.tcp_pose()[0][0] > s.carry_xy_high[0] + 0.02, "no box: the workspace only"
+
+
 def test_carrying_step_is_limited_only_while_the_gripper_is_closed(make_env):
     from dataclasses import replace
 

@@ -40,6 +40,7 @@ from lerobot_ariel.robots.control import WidowXKinematics, WidowXLimits
 from lerobot_ariel.robots.control.kinematics import rotation_error_deg
 from lerobot_ariel.robots.widowx import WidowX, WidowXBusError, WidowXConfig
 from lerobot_ariel.robots.widowx import widowx as widowx_module
+from lerobot_ariel.sim.robot import RobotSettings
 
 
 # ---- fixtures
@@ -851,3 +852,40 @@ def test_the_controller_limits_a_closed_grippers_step_as_the_sim_does():
     assert np.linalg.norm(unlimited.tcp_pose(cmd.joints)[0] - unlimited.tcp_pose(q)[0]) > 0.055
     with pytest.raises(ArielError, match="carry_xyz_step must be a positive distance"):
         WidowXLimits(carry_xyz_step=0.0)
+
+
+def test_the_controller_keeps_a_closed_grippers_tool_in_the_carrying_box_as_the_sim_does():
+    """widowx and widowx_sim keep a closed gripper's tool in --robot.limits.carry_xy_low/high, the sim's
+    RobotSettings box by default: x stops at the box's edge while closed, goes on while open, and from outside
+    the box moves in but not farther out."""
+    sim = RobotSettings()
+    limits = WidowXLimits(max_joint_step_deg=30.0)
+    assert (limits.carry_xy_low, limits.carry_xy_high) == (list(sim.carry_xy_low), list(sim.carry_xy_high))
+    ctl = widowx_module.ArmController(limits)
+    joints = ctl.neutral_joints()
+
+    def step(action) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal joints
+        before = ctl.tcp_pose(joints)[0]
+        joints = ctl.command(dict(zip(ROBOT_ACTION_NAMES, action, strict=True)), joints).joints
+        return before, ctl.tcp_pose(joints)[0]
+
+    for _ in range(5):
+        before, after = step([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
+    assert after[0] == pytest.approx(sim.carry_xy_high[0], abs=1e-3)
+    for _ in range(3):
+        before, after = step([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    assert after[0] > sim.carry_xy_high[0] + 0.03, "open: on toward the workspace's edge"
+    before, after = step([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
+    assert after[0] <= before[0] + 1e-3, "closed outside the box: no farther out"
+    before, after = step([-0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert after[0] == pytest.approx(before[0] - 0.5 * limits.xyz_action_scale, abs=1e-3)
+    free = widowx_module.ArmController(WidowXLimits(max_joint_step_deg=30.0, carry_xy_low=None, carry_xy_high=None))
+    q = free.neutral_joints()
+    for _ in range(5):
+        q = free.command(dict(zip(ROBOT_ACTION_NAMES, [1.0, 0, 0, 0, 0, 0, -1.0], strict=True)), q).joints
+    assert free.tcp_pose(q)[0][0] > sim.carry_xy_high[0] + 0.03
+    with pytest.raises(ArielError, match="carry_xy_low/carry_xy_high must both be null"):
+        WidowXLimits(carry_xy_high=None)
+    with pytest.raises(ArielError, match="low < high"):
+        WidowXLimits(carry_xy_low=[0.5, 0.3], carry_xy_high=[0.4, 0.4])

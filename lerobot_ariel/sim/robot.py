@@ -17,6 +17,14 @@ DOWN_ORIENTATION = tuple(p.getQuaternionFromEuler((0.0, np.pi / 2, np.pi / 2)))
 
 
 
+def keep_in_carry_box(pos: np.ndarray, target: np.ndarray, low, high) -> np.ndarray:
+    """``target`` with its x, y clipped to the box [low, high] widened to take in ``pos``: a tool outside the box
+    (it grasped an object lying there) may move in or stay, never farther out."""
+    out = np.array(target, dtype=np.float64)
+    out[:2] = np.clip(out[:2], np.minimum(low, pos[:2]), np.maximum(high, pos[:2]))
+    return out
+
+
 def urdf_path() -> str:
     return str(resources.files("lerobot_ariel") / "assets" / "wx250s.urdf")
 
@@ -33,6 +41,12 @@ class RobotSettings:
     # (RESULTS, unscheduled resets). Off by default: at 0.04 the forward success of the held-out sweep fell,
     # and most of its resets were objects carried to the workspace's edge (RESULTS, "Issue 24, sixth session").
     carry_xyz_step: float | None = None
+    # While the gripper is closed the tool's x, y stay in this box (world frame; None: the workspace only), so
+    # an object carried and let go lands where the arm can still reach it. The default is the scene's spawn
+    # area (SceneSettings.spawn_low/high), 6-8 cm inside the reach check's bounds: most unscheduled resets
+    # of the default recipe were objects carried to the workspace's edge (RESULTS, "Issue 24, seventh session").
+    carry_xy_low: tuple[float, float] | None = (0.43, 0.12)
+    carry_xy_high: tuple[float, float] | None = (0.77, 0.38)
     # Box the tool centre point is clipped to (world frame).
     workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.362)
     workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
@@ -47,6 +61,17 @@ class RobotSettings:
     # Extra substeps run when the gripper opens or closes, so a grasp completes within one action.
     gripper_toggle_substeps: int = 15
     gripper_threshold: float = 0.5
+
+    def __post_init__(self):
+        from ..errors import ArielError
+
+        box = (self.carry_xy_low, self.carry_xy_high)
+        if (box[0] is None) != (box[1] is None) or (
+            box[0] is not None and not (len(box[0]) == len(box[1]) == 2 and all(lo < hi for lo, hi in zip(*box)))
+        ):
+            raise ArielError(
+                f"RobotSettings.carry_xy_low/carry_xy_high must both be None or (x, y) pairs with low < high, got {box}"
+            )
 
 
 @dataclass
@@ -191,6 +216,8 @@ class WidowX250:
                 step *= s.carry_xyz_step / length
         pos, orn = self.tcp_pose()
         target = np.clip(pos + step, s.workspace_low, s.workspace_high)
+        if not want_open and s.carry_xy_low is not None:
+            target = keep_in_carry_box(pos, target, s.carry_xy_low, s.carry_xy_high)
         delta = p.getQuaternionFromEuler((a[3:6] * s.rot_action_scale).tolist())
         _, target_orn = p.multiplyTransforms((0, 0, 0), delta, (0, 0, 0), orn.tolist())
         self._command_arm(self.inverse_kinematics(target, target_orn))

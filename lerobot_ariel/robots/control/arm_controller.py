@@ -10,7 +10,8 @@ It reaches the joints through one ``RobotProcessorPipeline`` of LeRobot's end-ef
     ArielActionToEEDelta        ours: the sim's world-frame rotation delta as the body-frame rotation vector
                                 that EEReferenceAndDelta applies (R_new = R_delta R = R (R^T R_delta R)),
                                 and the sim's carrying limit: with the gripper closed (or closing) the xyz
-                                step is at most ``WidowXLimits.carry_xyz_step`` long
+                                step is at most ``WidowXLimits.carry_xyz_step`` long, and its x, y
+                                stay in ``carry_xy_low/high`` (the sim's carrying box)
     EEReferenceAndDelta         LeRobot: target pose = current pose (FK of the measured joints) + delta
     EEBoundsAndSafety           LeRobot: the target position clipped to the workspace box
     GripperCommandToFinger      ours: the sim's latched open/close command, not LeRobot's velocity
@@ -44,7 +45,7 @@ from lerobot.robots.so_follower.robot_kinematic_processor import (
 from lerobot.utils.rotation import Rotation
 
 from ...dataset_schema import ARM_JOINTS, ROBOT_ACTION_NAMES
-from ...sim.robot import DOWN_ORIENTATION
+from ...sim.robot import DOWN_ORIENTATION, keep_in_carry_box
 from .config_control import WidowXLimits
 from .kinematics import WidowXKinematics, rotation_error_deg
 
@@ -104,7 +105,12 @@ class ArielActionToEEDelta(RobotActionProcessorStep):
             length = float(np.linalg.norm(a[:3])) * lim.xyz_action_scale
             if length > lim.carry_xyz_step:
                 a[:3] *= lim.carry_xyz_step / length
-        rot = self.kinematics.forward_kinematics(_joints(self.transition.get("observation")))[:3, :3]
+        tool = self.kinematics.forward_kinematics(_joints(self.transition.get("observation")))
+        if closing and lim.carry_xy_low is not None:
+            pos = tool[:3, 3] + np.asarray(lim.base_position, dtype=float)
+            target = keep_in_carry_box(pos, pos + a[:3] * lim.xyz_action_scale, lim.carry_xy_low, lim.carry_xy_high)
+            a[:3] = (target - pos) / lim.xyz_action_scale
+        rot = tool[:3, :3]
         quat = p.getQuaternionFromEuler(a[3:6] * lim.rot_action_scale)  # the sim's delta (sim/robot.py)
         w_world = Rotation.from_matrix(np.asarray(p.getMatrixFromQuaternion(quat)).reshape(3, 3)).as_rotvec()
         w_body = rot.T @ w_world

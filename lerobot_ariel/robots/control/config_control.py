@@ -37,6 +37,10 @@ SERVO_MAX_STEP_DEG = SERVO_SPEED_DEG_S / FPS  # 7.5 deg per command at 24 Hz
 MAX_STEP_DEG = 30.0  # any robot, the sim's included
 
 
+def _pair(values) -> list[float] | None:
+    return None if values is None else list(values)
+
+
 @dataclass
 class WidowXLimits:
     # Box the tool centre point is kept in, world frame (metres; the sim's frame, base at base_position)
@@ -59,6 +63,10 @@ class WidowXLimits:
     # While the gripper is closed the tool moves at most this far per command (metres; null: no limit): the
     # sim's carrying limit, which keeps a held object in the fingers (sim/robot.py RobotSettings)
     carry_xyz_step: float | None = _SIM.carry_xyz_step
+    # While the gripper is closed the tool's x, y stay in this box (world frame; null for both: the workspace
+    # only), or move toward it from outside: the sim's carrying box, so a dropped object stays in reach
+    carry_xy_low: list[float] | None = field(default_factory=lambda: _pair(_SIM.carry_xy_low))
+    carry_xy_high: list[float] | None = field(default_factory=lambda: _pair(_SIM.carry_xy_high))
     gripper_threshold: float = _SIM.gripper_threshold  # gripper.vel > t opens, < -t closes, else holds
     # The arm's neutral tool pose between trials (world frame), reached at max_joint_step_deg per command
     neutral_tcp: list[float] = field(default_factory=lambda: list(_SIM.neutral_tcp))
@@ -101,6 +109,14 @@ class WidowXLimits:
             raise ArielError(
                 f"--robot.limits.carry_xyz_step must be a positive distance in metres, "
                 f"got {self.carry_xyz_step} (null for no limit)"
+            )
+        box = (self.carry_xy_low, self.carry_xy_high)
+        if (box[0] is None) != (box[1] is None) or (
+            box[0] is not None and not (len(box[0]) == len(box[1]) == 2 and all(lo < hi for lo, hi in zip(*box)))
+        ):
+            raise ArielError(
+                f"--robot.limits.carry_xy_low/carry_xy_high must both be null or [x, y] with low < high, "
+                f"got {box[0]} / {box[1]}"
             )
         if self.xyz_action_scale <= 0 or self.rot_action_scale < 0 or self.ik_iterations < 1 or self.ik_restarts < 0:
             raise ArielError(
