@@ -42,8 +42,8 @@ VARIANTS = {
     # before (7 cm per axis and action, up to 2.9 m/s on a diagonal)
     "carry": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.04)),
     "carry3": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.03)),
-    # without the carrying box (the default keeps a closed gripper's tool over the spawn area)
-    "nobox": SceneSettings(robot=replace(RobotSettings(), carry_xy_low=None, carry_xy_high=None)),
+    # the carrying box: a closed gripper's tool kept over the spawn area (RobotSettings.carry_xy_low/high)
+    "box": SceneSettings(robot=replace(RobotSettings(), carry_xy_low=(0.43, 0.12), carry_xy_high=(0.77, 0.38))),
     # softer arm motors: the same targets, reached with less acceleration
     "soft": SceneSettings(robot=replace(RobotSettings(), arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),
 }

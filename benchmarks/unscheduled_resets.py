@@ -7,7 +7,7 @@ scene. Its last recorded frame gives the object's and the gripper's positions (o
 end: the recorder stores the observation each action was taken from). Prints counts by the direction
 of the breaking trial, by where the object went (which side of the arm's reach, off the table) and by
 what happened to it (carried: faster than the gripper ever moved: flung; else lifted above the table:
-carried; else pushed), and how many trials in a row broke the scene. With ``--plot`` also a top-down scatter of the
+carried; else pushed), how it left the hand (out of a closed gripper, or let go), and how many trials in a row broke the scene. With ``--plot`` also a top-down scatter of the
 end positions against the reach box and the spawn area.
 
     python benchmarks/unscheduled_resets.py outputs/experiments_cpu/runs/ariel_*_seed*-* --plot out.png
@@ -25,6 +25,8 @@ import numpy as np
 
 from lerobot_ariel.sim.robot import RobotSettings
 from lerobot_ariel.sim.scene import SceneSettings
+
+HAND_M = 0.04  # an object centre this close to the tool centre is in the hand
 
 
 def _frames(run: Path):
@@ -64,6 +66,15 @@ def breaking_trials(run: Path) -> list[dict]:
         ee_speed = np.linalg.norm(np.diff(state[:, 6:9], axis=0), axis=1) / seconds
         top = robot.xyz_action_scale / (scene.physics.timestep * scene.physics.substeps_per_action)
         flung = len(obj_speed) > 0 and obj_speed.max() > max(1.5 * ee_speed.max(), top)
+        # how the object left the hand: the first frame after the last one it was within HAND_M of the tool
+        # centre, with the gripper's latched state then (closed: it slipped or was squeezed out of the
+        # fingers, not let go; a carrying limit or box only helps against what is let go)
+        near = np.flatnonzero(np.linalg.norm(env[:, :3] - state[:, 6:9], axis=1) < HAND_M)
+        if len(near) and lifted:
+            after = min(int(near.max()) + 1, len(state) - 1)
+            left_hand = "out of a closed gripper" if state[after, 15] == 0 else "let go (gripper open)"
+        else:
+            left_hand = "never lifted in the hand"
         side = []
         lo, hi = np.subtract(robot.workspace_low[:2], 0.02), np.add(robot.workspace_high[:2], 0.02)
         for axis, name in ((0, "x"), (1, "y")):
@@ -76,7 +87,7 @@ def breaking_trials(run: Path) -> list[dict]:
             "z_task": before.get("z_task", "?"),
             "cause": "off the table" if "fell off" in r["reset_cause"] else "out of reach",
             "side": "+".join(side) or "within reach, below the table",
-            "how": "flung" if flung else ("carried" if lifted else "pushed"),
+            "how": "flung" if flung else ("carried" if lifted else "pushed"), "left_hand": left_hand,
             "object_speed": float(obj_speed.max()) if len(obj_speed) else 0.0, "obj": obj, "ee": ee,
             "gripper_to_object": float(np.linalg.norm(obj - ee)),
             "after_a_reset": bool(before.get("external_reset")),
@@ -94,7 +105,7 @@ def main(argv: list[str] | None = None) -> None:
         events += breaking_trials(run)
         trials += sum(1 for line in (run / "metrics.jsonl").read_text().splitlines() if '"kind": "train"' in line)
     print(f"{len(args.runs)} runs, {trials} trials, {len(events)} unscheduled resets")
-    for key in ("direction", "cause", "side", "how", "after_a_reset"):
+    for key in ("direction", "cause", "side", "how", "left_hand", "after_a_reset"):
         print(f"  by {key}: " + ", ".join(f"{k}: {v}" for k, v in Counter(e[key] for e in events).most_common()))
     pair = Counter((e["direction"], e["how"], e["cause"]) for e in events)
     print("  direction x how x cause: " + ", ".join(f"{'/'.join(map(str, k))}: {v}" for k, v in pair.most_common()))

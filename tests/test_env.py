@@ -174,11 +174,15 @@ def test_a_closed_gripper_keeps_the_tool_in_the_carrying_box(make_env):
     from lerobot_ariel.errors import ArielError
     from lerobot_ariel.sim.robot import RobotSettings
 
-    env = make_env(task="duck_in_bowl", obs_type="state")
+    from lerobot_ariel.sim.scene import SceneSettings
+
+    assert RobotSettings().carry_xy_low is None and RobotSettings().carry_xy_high is None, "off by default"
+    spawn = SceneSettings()
+    boxed = replace(RobotSettings(), carry_xy_low=spawn.spawn_low, carry_xy_high=spawn.spawn_high)
+    env = make_env(task="duck_in_bowl", obs_type="state", scene_settings=replace(spawn, robot=boxed))
     env.reset(seed=0)
     robot = env.scene.robot
     s = robot.settings
-    assert (s.carry_xy_low, s.carry_xy_high) == (env.scene.settings.spawn_low, env.scene.settings.spawn_high)
     targets = []
     solve = robot.inverse_kinematics
     robot.inverse_kinematics = lambda pos, orn: (targets.append(np.asarray(pos)), solve(pos, orn))[1]
@@ -205,7 +209,7 @@ def test_a_closed_gripper_keeps_the_tool_in_the_carrying_box(make_env):
     before, target = step([-0.5, 0, 0, 0, 0, 0, 0])  # ...but in, freely
     assert target[0] == pytest.approx(before[0] - 0.5 * scale)
     with pytest.raises(ArielError, match="carry_xy_low/carry_xy_high must both be None"):
-        replace(RobotSettings(), carry_xy_high=None)
+        replace(boxed, carry_xy_high=None)
     free = make_env(task="duck_in_bowl", obs_type="state",
                     scene_settings=replace(env.scene.settings, robot=replace(s, carry_xy_low=None, carry_xy_high=None)))  # fmt: skip
     free.reset(seed=0)

@@ -8,7 +8,7 @@ import math
 import os
 import time
 import types
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -856,11 +856,11 @@ def test_the_controller_limits_a_closed_grippers_step_as_the_sim_does():
 
 def test_the_controller_keeps_a_closed_grippers_tool_in_the_carrying_box_as_the_sim_does():
     """widowx and widowx_sim keep a closed gripper's tool in --robot.limits.carry_xy_low/high, the sim's
-    RobotSettings box by default: x stops at the box's edge while closed, goes on while open, and from outside
+    RobotSettings box (off by default in both): x stops at the box's edge while closed, goes on while open, and from outside
     the box moves in but not farther out."""
-    sim = RobotSettings()
-    limits = WidowXLimits(max_joint_step_deg=30.0)
-    assert (limits.carry_xy_low, limits.carry_xy_high) == (list(sim.carry_xy_low), list(sim.carry_xy_high))
+    assert WidowXLimits().carry_xy_low is None and WidowXLimits().carry_xy_high is None, "off, as in the sim"
+    sim = replace(RobotSettings(), carry_xy_low=(0.43, 0.12), carry_xy_high=(0.77, 0.38))
+    limits = WidowXLimits(max_joint_step_deg=30.0, carry_xy_low=[0.43, 0.12], carry_xy_high=[0.77, 0.38])
     ctl = widowx_module.ArmController(limits)
     joints = ctl.neutral_joints()
 
@@ -886,6 +886,6 @@ def test_the_controller_keeps_a_closed_grippers_tool_in_the_carrying_box_as_the_
         q = free.command(dict(zip(ROBOT_ACTION_NAMES, [1.0, 0, 0, 0, 0, 0, -1.0], strict=True)), q).joints
     assert free.tcp_pose(q)[0][0] > sim.carry_xy_high[0] + 0.03
     with pytest.raises(ArielError, match="carry_xy_low/carry_xy_high must both be null"):
-        WidowXLimits(carry_xy_high=None)
+        WidowXLimits(carry_xy_low=[0.43, 0.12])
     with pytest.raises(ArielError, match="low < high"):
         WidowXLimits(carry_xy_low=[0.5, 0.3], carry_xy_high=[0.4, 0.4])

@@ -42,11 +42,12 @@ class RobotSettings:
     # and most of its resets were objects carried to the workspace's edge (RESULTS, "Issue 24, sixth session").
     carry_xyz_step: float | None = None
     # While the gripper is closed the tool's x, y stay in this box (world frame; None: the workspace only), so
-    # an object carried and let go lands where the arm can still reach it. The default is the scene's spawn
-    # area (SceneSettings.spawn_low/high), 6-8 cm inside the reach check's bounds: most unscheduled resets
-    # of the default recipe were objects carried to the workspace's edge (RESULTS, "Issue 24, seventh session").
-    carry_xy_low: tuple[float, float] | None = (0.43, 0.12)
-    carry_xy_high: tuple[float, float] | None = (0.77, 0.38)
+    # an object carried and let go lands where the arm can still reach it; the scene's spawn area,
+    # (0.43, 0.12)-(0.77, 0.38), lies 6-8 cm inside the reach check's bounds. Off by default: on the held-out
+    # sweep it did not lower the resets, which are objects leaving a closed gripper during fast moves, not
+    # objects carried to the edge (RESULTS, "Issue 24, seventh session").
+    carry_xy_low: tuple[float, float] | None = None
+    carry_xy_high: tuple[float, float] | None = None
     # Box the tool centre point is clipped to (world frame).
     workspace_low: tuple[float, float, float] = (0.38, 0.06, -0.362)
     workspace_high: tuple[float, float, float] = (0.82, 0.42, -0.08)
