@@ -25,6 +25,13 @@ def keep_in_carry_box(pos: np.ndarray, target: np.ndarray, low, high) -> np.ndar
     return out
 
 
+def carry_box_is_valid(low, high) -> bool:
+    """Both None (no box), or two (x, y) pairs with low below high on each axis."""
+    if low is None or high is None:
+        return low is None and high is None
+    return len(low) == len(high) == 2 and all(lo < hi for lo, hi in zip(low, high, strict=True))
+
+
 def urdf_path() -> str:
     return str(resources.files("lerobot_ariel") / "assets" / "wx250s.urdf")
 
@@ -38,8 +45,8 @@ class RobotSettings:
     rot_action_scale: float = 0.2
     # While the gripper is closed the tool moves at most this far per action (metres, the length of the xyz
     # step; None: no limit). A full-scale move with an object in the fingers throws it out of the arm's reach
-    # (RESULTS, unscheduled resets). Off by default: at 0.04 the forward success of the held-out sweep fell,
-    # and most of its resets were objects carried to the workspace's edge (RESULTS, "Issue 24, sixth session").
+    # (RESULTS, unscheduled resets). Off by default: at 0.04 the forward success of the held-out sweep fell
+    # (RESULTS, "Issue 24, sixth session").
     carry_xyz_step: float | None = None
     # While the gripper is closed the tool's x, y stay in this box (world frame; None: the workspace only), so
     # an object carried and let go lands where the arm can still reach it; the scene's spawn area,
@@ -66,12 +73,10 @@ class RobotSettings:
     def __post_init__(self):
         from ..errors import ArielError
 
-        box = (self.carry_xy_low, self.carry_xy_high)
-        if (box[0] is None) != (box[1] is None) or (
-            box[0] is not None and not (len(box[0]) == len(box[1]) == 2 and all(lo < hi for lo, hi in zip(*box)))
-        ):
+        if not carry_box_is_valid(self.carry_xy_low, self.carry_xy_high):
             raise ArielError(
-                f"RobotSettings.carry_xy_low/carry_xy_high must both be None or (x, y) pairs with low < high, got {box}"
+                "RobotSettings.carry_xy_low/carry_xy_high must both be None or (x, y) pairs with low < high, "
+                f"got {self.carry_xy_low} / {self.carry_xy_high}"
             )
 
 

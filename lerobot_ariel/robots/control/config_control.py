@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ...dataset_schema import ARM_JOINTS, FPS
-from ...sim.robot import RobotSettings
+from ...sim.robot import RobotSettings, carry_box_is_valid
 
 _SIM = RobotSettings()
 
@@ -110,13 +110,10 @@ class WidowXLimits:
                 f"--robot.limits.carry_xyz_step must be a positive distance in metres, "
                 f"got {self.carry_xyz_step} (null for no limit)"
             )
-        box = (self.carry_xy_low, self.carry_xy_high)
-        if (box[0] is None) != (box[1] is None) or (
-            box[0] is not None and not (len(box[0]) == len(box[1]) == 2 and all(lo < hi for lo, hi in zip(*box)))
-        ):
+        if not carry_box_is_valid(self.carry_xy_low, self.carry_xy_high):
             raise ArielError(
                 f"--robot.limits.carry_xy_low/carry_xy_high must both be null or [x, y] with low < high, "
-                f"got {box[0]} / {box[1]}"
+                f"got {self.carry_xy_low} / {self.carry_xy_high}"
             )
         if self.xyz_action_scale <= 0 or self.rot_action_scale < 0 or self.ik_iterations < 1 or self.ik_restarts < 0:
             raise ArielError(
