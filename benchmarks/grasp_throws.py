@@ -21,19 +21,18 @@ import numpy as np
 from lerobot_ariel.sim.bullet import PhysicsSettings
 from lerobot_ariel.sim.robot import RobotSettings
 from lerobot_ariel.sim.scene import SceneSettings
+from scene_breaks import VARIANTS as SCENE_VARIANTS  # benchmarks/ is the script's own folder on sys.path
 
 _R = RobotSettings()
+# scene_breaks.py's variants (soft, grip, carry, ...) and two of the solver's own settings
 VARIANTS = {
-    "default": SceneSettings(),
+    **SCENE_VARIANTS,
     # half the physics time step, the same time per action (twice the substeps)
     "substeps": SceneSettings(
         physics=replace(PhysicsSettings(), timestep=1 / 480, substeps_per_action=20),
         robot=replace(_R, gripper_toggle_substeps=2 * _R.gripper_toggle_substeps),
     ),
     "solver300": SceneSettings(physics=replace(PhysicsSettings(), solver_iterations=300)),
-    "grip": SceneSettings(robot=replace(_R, finger_force=90.0)),
-    "soft": SceneSettings(robot=replace(_R, arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),
-    "carry": SceneSettings(robot=replace(_R, carry_xyz_step=0.04)),
 }
 TASKS = ["duck_in_bowl", "teddy_in_bowl", "lego_in_pot", "cube_in_basket"]  # training pairs' objects
 
