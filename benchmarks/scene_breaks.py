@@ -44,10 +44,8 @@ VARIANTS = {
     "carry3": SceneSettings(robot=replace(RobotSettings(), carry_xyz_step=0.03)),
     # the carrying box: a closed gripper's tool kept over the spawn area (RobotSettings.carry_xy_low/high)
     "box": SceneSettings(robot=replace(RobotSettings(), carry_xy_low=(0.43, 0.12), carry_xy_high=(0.77, 0.38))),
-    # softer arm motors: the same targets, reached with less acceleration (the default since the eighth session)
+    # softer arm motors: the same targets, reached with less acceleration
     "soft": SceneSettings(robot=replace(RobotSettings(), arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),
-    # the arm motors before the eighth session, three times as strong
-    "stiff": SceneSettings(robot=replace(RobotSettings(), arm_forces=(60.0, 80.0, 60.0, 20.0, 20.0, 10.0))),
 }
 
 

@@ -62,11 +62,7 @@ class RobotSettings:
     finger_closed: float = 0.015
     finger_force: float = 30.0
     finger_position_gain: float = 0.3
-    # Maximum motor torques (N m) of waist, shoulder, elbow, forearm roll, wrist angle, wrist rotate. At three
-    # times these a full-scale step after a grasp whipped the object out of the closed fingers, the main cause
-    # of unscheduled resets (RESULTS, "Issue 24, eighth session"). Robotis rates the real arm's XM430-W350
-    # at 4.1 N m stall (two of them on the shoulder and the elbow), so these are still stronger than the arm.
-    arm_forces: tuple[float, ...] = (20.0, 30.0, 20.0, 8.0, 8.0, 4.0)
+    arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
     arm_position_gain: float = 0.3
     ik_iterations: int = 100
     ik_damping: float = 1e-3
