@@ -103,3 +103,15 @@ def test_train_loader_times_lerobot_train_with_both_ways_of_reading_s_prime():
     for mode in ("delta", "columns"):
         assert re.search(rf"\| {mode} \| [\d.]+ \| [\d.]+ \| \d+ \| \d+ \| \d+% \|", out), out
     assert re.search(r"train_throughput.py's CNN update alone at batch 8: \d+ samples/s", out), out
+
+
+def test_grasp_throws_counts_lifts_and_throws_per_variant_and_names_unknown_variants():
+    out = _script("grasp_throws.py", "--episodes", 3, "--tasks", "duck_in_bowl", "--variants", "default,carry",
+                  "--steps", 3)  # fmt: skip
+    for variant in ("default", "carry"):
+        row = re.search(rf"^\| {variant} \| (\d+) \| (\d+) \(\d+%\) \| (\d+) \(\d+%\) \| \d+ \|$", out, re.M)
+        assert row, out
+        lifted, thrown, out_of_reach = map(int, row.groups())
+        assert lifted >= 1 and thrown <= lifted and out_of_reach <= lifted, out  # the noise-free grasp works
+    res = run_script_warm(BENCHMARKS / "grasp_throws.py", "--variants", "default,nope", timeout=120)
+    assert res.returncode != 0 and "unknown --variants ['nope']; choose from" in res.stderr.strip().splitlines()[-1]
