@@ -160,7 +160,7 @@ class WidowXPickPlaceEnv(gym.Env):
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action contains NaN or inf: {action}")
         substeps = self.scene.robot.apply_action(action)
-        self.scene.sim.step(substeps)
+        self.scene.robot.simulate(substeps)
         success = self.scene.success()
         reward = float(success)
         terminated = bool(success and self.terminate_on_success)

@@ -64,6 +64,12 @@ class RobotSettings:
     finger_position_gain: float = 0.3
     arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
     arm_position_gain: float = 0.3
+    # A new arm target is reached over this many physics substeps, the joint targets moved linearly from the
+    # last one (None: set at once), as the real arm's servos move on a time-based profile. Set at once, the
+    # position control accelerates the tool to about twice its mean speed within each action and then brakes
+    # it at about 10 g, which squeezes an object held 1-2 cm off-centre out of the fingers (RESULTS, "Issue 24,
+    # ninth session").
+    joint_ramp_substeps: int | None = None
     ik_iterations: int = 100
     ik_damping: float = 1e-3
     # Extra substeps run when the gripper opens or closes, so a grasp completes within one action.
@@ -73,6 +79,13 @@ class RobotSettings:
     def __post_init__(self):
         from ..errors import ArielError
 
+        if self.joint_ramp_substeps is not None and not (
+            isinstance(self.joint_ramp_substeps, int) and self.joint_ramp_substeps >= 1
+        ):
+            raise ArielError(
+                f"RobotSettings.joint_ramp_substeps must be a whole number of substeps >= 1 or None, "
+                f"got {self.joint_ramp_substeps!r}"
+            )
         if not carry_box_is_valid(self.carry_xy_low, self.carry_xy_high):
             raise ArielError(
                 "RobotSettings.carry_xy_low/carry_xy_high must both be None or (x, y) pairs with low < high, "
@@ -115,6 +128,8 @@ class WidowX250:
         )
         c.changeConstraint(gear, gearRatio=1, maxForce=10, erp=0.2)
         c.changeDynamics(self.body, -1, activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
+        self._commanded: np.ndarray | None = None  # the arm's last joint target
+        self._ramp: tuple[np.ndarray, np.ndarray, int] | None = None  # (from, to, substeps done)
         self.neutral_joints = self._solve_neutral()
         self.gripper_open = True
         self.reset_arm()
@@ -153,6 +168,7 @@ class WidowX250:
         c = self.sim.client
         for j, qi in zip(self.arm, q, strict=True):
             c.resetJointState(self.body, j, float(qi))
+        self._commanded = None  # a teleported arm holds its pose at once: nothing to ramp from
         self._command_arm(q)
 
     # --- state ------------------------------------------------------------------------------
@@ -174,6 +190,27 @@ class WidowX250:
 
     # --- control ----------------------------------------------------------------------------
     def _command_arm(self, q) -> None:
+        """Make ``q`` the arm's joint target: at once, or over ``joint_ramp_substeps`` substeps of ``simulate``."""
+        q = np.asarray(q, dtype=np.float64)
+        if self.settings.joint_ramp_substeps is None or self._commanded is None:
+            self._ramp = None
+            self._send_arm(q)
+        else:
+            self._ramp = (self._commanded, q, 0)
+        self._commanded = q
+
+    def simulate(self, substeps: int) -> None:
+        """Run the physics ``substeps`` times, moving a ramped joint target one step before each."""
+        for _ in range(substeps):
+            if self._ramp is not None:
+                start, goal, done = self._ramp
+                done += 1
+                n = self.settings.joint_ramp_substeps
+                self._send_arm(start + (goal - start) * (done / n))
+                self._ramp = None if done >= n else (start, goal, done)
+            self.sim.step(1)
+
+    def _send_arm(self, q) -> None:
         self.sim.client.setJointMotorControlArray(
             self.body,
             self.arm,

@@ -201,7 +201,7 @@ class WidowXSim(Robot):
                 arm.gripper_open = cmd.gripper_open
                 arm._command_gripper()
                 substeps += arm.settings.gripper_toggle_substeps
-        sim.step(substeps)
+        arm.simulate(substeps)
         self.tcp_travel_m += float(np.linalg.norm(arm.tcp_pose()[0] - tcp_before))
         self._apply_reset_rules(substeps * sim.physics.timestep)
         return executed
