@@ -250,3 +250,99 @@ def test_carrying_step_is_limited_only_while_the_gripper_is_closed(make_env):
     np.testing.assert_allclose(targets[-1] - before, [0.3 * scale, 0, 0], atol=1e-9)
     # open again: full speed
     assert commanded_step([0.5, 0.5, -0.5, 0, 0, 0, 1]) == pytest.approx(np.sqrt(3) * 0.5 * scale, rel=1e-6)
+
+
+def _tool_speeds(robot, action) -> np.ndarray:
+    """The tool's speed over each physics substep of one action (m/s)."""
+    speeds = []
+    for _ in range(robot.apply_action(np.asarray(action, dtype=np.float64))):
+        before, _ = robot.tcp_pose()
+        robot.simulate(1)
+        speeds.append(np.linalg.norm(robot.tcp_pose()[0] - before) / robot.sim.physics.timestep)
+    return np.asarray(speeds)
+
+
+def test_a_ramped_arm_target_moves_the_tool_at_an_even_speed(make_env):
+    """RobotSettings.joint_ramp_substeps: the joint target moves linearly to the IK goal over that many substeps,
+    so a full-scale step runs at a near-even speed (without it, the position control rushes to about 2.5x the
+    step's mean speed and brakes). The goal is the one an un-ramped step gets, and a teleport is not ramped."""
+    from dataclasses import replace
+
+    from lerobot_ariel.errors import ArielError
+    from lerobot_ariel.sim.robot import RobotSettings
+    from lerobot_ariel.sim.scene import SceneSettings
+
+    assert RobotSettings().joint_ramp_substeps is None, "off by default"
+    peaks = {}
+    for ramp in (None, 8):
+        env = make_env(task="cube_on_plate", obs_type="state",
+                       scene_settings=SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=ramp)))  # fmt: skip
+        env.reset(seed=0)
+        robot = env.scene.robot
+        goals = []
+        send = robot._send_arm
+        robot._send_arm = lambda q: (goals.append(np.asarray(q, dtype=np.float64)), send(q))[1]
+        speeds = np.concatenate([_tool_speeds(robot, a) for a in ([-1, 0, 0, 0, 0, 0, 1], [0, -1, 0, 0, 0, 0, 1])])
+        peaks[ramp] = speeds.max() / speeds.mean()
+        if ramp:
+            # one target per substep until the goal, which is then held: 8 of each action's 10 substeps
+            assert len(goals) == 2 * ramp
+            goal = robot.inverse_kinematics(*robot.tcp_pose())  # not the same goal, only its shape
+            assert goals[-1].shape == goal.shape
+            np.testing.assert_allclose(goals[ramp - 1] - goals[ramp - 2], goals[ramp - 2] - goals[ramp - 3], atol=1e-9)
+            goals.clear()
+            robot.set_joints(robot.neutral_joints)  # a teleport: its target at once
+            assert len(goals) == 1 and np.allclose(goals[0], robot.neutral_joints)
+            robot.simulate(3)
+            assert len(goals) == 1, "a teleported arm holds its pose without a ramp"
+    assert peaks[None] > 2.0 and peaks[8] < 1.6, peaks
+    with pytest.raises(ArielError, match="joint_ramp_substeps"):
+        RobotSettings(joint_ramp_substeps=0)
+
+
+def _off_centre_grasp_thrown(env, offset: float, seed: int) -> bool | None:
+    """Grasp the target ``offset`` m across the fingers from its centre, lift, make 3 full-scale horizontal steps
+    with the gripper closed: True if the object then lies more than 5 cm from the tool (None: no lift)."""
+    env.reset(seed=seed)
+    scene = env.scene
+    table = scene.settings.table_z
+
+    def go(goal, grip, n):
+        for _ in range(n):
+            tcp, _ = scene.robot.tcp_pose()
+            env.step(np.array([*np.clip(7 * (goal - tcp), -1, 1), 0, 0, 0, grip], dtype=np.float32))
+
+    obj, _ = scene.sim.pose(scene.target.uid)
+    x, y = obj[0], obj[1] + offset  # the fingers close along world x at the neutral yaw: y is across them
+    go(np.array([x, y, table + 0.07]), 1, 8)
+    go(np.array([x, y, max(obj[2] - 0.02, scene.settings.robot.workspace_low[2])]), 1, 5)
+    go(np.array([x, y, obj[2]]), -1, 1)
+    tcp, _ = scene.robot.tcp_pose()
+    go(np.array([tcp[0], tcp[1], table + 0.13]), -1, 2)
+    if scene.sim.pose(scene.target.uid)[0][2] - table < 0.04:
+        return None
+    angle = np.random.default_rng(seed).uniform(0, 2 * np.pi)
+    for i in range(6):
+        env.step(np.array([np.cos(angle) * (i < 3), np.sin(angle) * (i < 3), 0, 0, 0, 0, -1], dtype=np.float32))
+    obj, _ = scene.sim.pose(scene.target.uid)
+    return bool(np.linalg.norm(obj - scene.robot.tcp_pose()[0]) > 0.05)
+
+
+def test_with_the_ramp_an_object_held_off_centre_stays_in_the_fingers(make_env):
+    """The learned policy's unscheduled resets start as grasps 1-2 cm off the object's centre, across the
+    fingers: without the ramp a full-scale step squeezes such an object out and flings it at about twice the
+    tool's mean speed; with the ramp it stays in the hand (RESULTS, "Issue 24, ninth session")."""
+    from dataclasses import replace
+
+    from lerobot_ariel.sim.robot import RobotSettings
+    from lerobot_ariel.sim.scene import SceneSettings
+
+    thrown = {}
+    for ramp in (None, 8):
+        env = make_env(task="cube_on_plate", obs_type="state",
+                       scene_settings=SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=ramp)))  # fmt: skip
+        runs = [_off_centre_grasp_thrown(env, sign * 0.015, seed) for seed in range(6) for sign in (-1, 1)]
+        lifted = [r for r in runs if r is not None]
+        assert len(lifted) >= 10, f"the off-centre grasp lifted only {len(lifted)} of 12"
+        thrown[ramp] = sum(lifted)
+    assert thrown[None] >= 3 and thrown[8] <= 1, thrown
