@@ -7,7 +7,12 @@ grasps and lifts the object, then the arm makes ``--steps`` full-scale steps in 
 the gripper held closed, then holds still. The object counts as thrown if it ends more than 5 cm from the tool,
 and as out of reach if the scene then needs a person. Each variant changes one simulator setting.
 
+With ``--grasp_offset`` the grasp is not the scripted one: the gripper stays at its neutral yaw (the fingers
+closing along world x) and closes that many metres off the object's centre across the fingers (along y, either
+side), as the learned policy's grasps that ended in an unscheduled reset did (RESULTS, "Issue 24, ninth session").
+
     python benchmarks/grasp_throws.py --episodes 40 --variants default,substeps,grip
+    python benchmarks/grasp_throws.py --episodes 10 --variants default,ramp,soft --grasp_offset 0.015
 """
 
 from __future__ import annotations
@@ -37,7 +42,29 @@ VARIANTS = {
 TASKS = ["duck_in_bowl", "teddy_in_bowl", "lego_in_pot", "cube_in_basket"]  # training pairs' objects
 
 
-def run(variant: str, task: str, episodes: int, steps: int, seed: int, align_yaw: bool = True) -> dict:
+def _off_centre_grasp(env, offset: float) -> bool:
+    """Approach, descend and close ``offset`` m across the fingers from the object's centre, then lift toward
+    the carrying height; True if the object is off the table."""
+    scene = env.scene
+    table = scene.settings.table_z
+
+    def go(goal, grip: float, n: int) -> None:
+        for _ in range(n):
+            tcp, _ = scene.robot.tcp_pose()
+            env.step(np.array([*np.clip(7.0 * (goal - tcp), -1, 1), 0, 0, 0, grip], dtype=np.float32))
+
+    obj, _ = scene.sim.pose(scene.target.uid)
+    x, y = obj[0], obj[1] + offset
+    go(np.array([x, y, table + 0.07]), 1.0, 8)
+    go(np.array([x, y, max(obj[2] - 0.02, scene.settings.robot.workspace_low[2])]), 1.0, 5)
+    go(np.array([x, y, obj[2]]), -1.0, 1)
+    tcp, _ = scene.robot.tcp_pose()
+    go(np.array([tcp[0], tcp[1], table + 0.13]), -1.0, 2)
+    return bool(scene.sim.pose(scene.target.uid)[0][2] - table > 0.04)
+
+
+def run(variant: str, task: str, episodes: int, steps: int, seed: int, align_yaw: bool = True,
+        grasp_offset: float = 0.0) -> dict:  # fmt: skip
     from lerobot_ariel.envs.widowx_env import WidowXPickPlaceEnv
     from lerobot_ariel.scripted import MOVE, ScriptedPickPlacePolicy, ScriptedSettings
 
@@ -48,13 +75,17 @@ def run(variant: str, task: str, episodes: int, steps: int, seed: int, align_yaw
     try:
         for ep in range(episodes):
             env.reset(seed=seed + ep)
-            policy.reset()
-            for _ in range(40):
-                env.step(policy())
-                if policy.phase == MOVE:
-                    break
-            if policy.phase != MOVE:
-                continue  # no grasp: not a throw either way
+            if grasp_offset:
+                if not _off_centre_grasp(env, grasp_offset * rng.choice([-1.0, 1.0])):
+                    continue
+            else:
+                policy.reset()
+                for _ in range(40):
+                    env.step(policy())
+                    if policy.phase == MOVE:
+                        break
+                if policy.phase != MOVE:
+                    continue  # no grasp: not a throw either way
             out["lifted"] += 1
             angle = rng.uniform(0, 2 * np.pi)
             for _ in range(steps):
@@ -80,19 +111,24 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     # a learned policy seldom turns the gripper: grasps along whatever side faces the fingers
     ap.add_argument("--align_yaw", type=int, default=1, help="1: the scripted grasp across the narrow side; 0: as the gripper stands")
+    ap.add_argument("--grasp_offset", type=float, default=0.0,
+                    help="metres off the object's centre across the fingers (0: the scripted grasp)")  # fmt: skip
     args = ap.parse_args(argv)
+    if not 0.0 <= args.grasp_offset < 0.05:
+        raise SystemExit(f"--grasp_offset must be in [0, 0.05) metres, got {args.grasp_offset}")
     names = args.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]
     if unknown:
         raise SystemExit(f"unknown --variants {unknown}; choose from {sorted(VARIANTS)}")
-    print(f"{args.steps} full-scale steps after the lift, {args.episodes} episodes per task, seed {args.seed}")
+    grasp = f"grasps {args.grasp_offset * 100:.1f} cm off-centre" if args.grasp_offset else "the scripted grasp"
+    print(f"{args.steps} full-scale steps after the lift, {args.episodes} episodes per task, seed {args.seed}, {grasp}")
     print("| variant | lifted | thrown (> 5 cm from the tool) | needs a person | seconds |")
     print("|---|---:|---:|---:|---:|")
     for name in names:
         start = time.time()
         total = {"lifted": 0, "thrown": 0, "out_of_reach": 0}
         for task in args.tasks.split(","):
-            for k, v in run(name, task, args.episodes, args.steps, args.seed, bool(args.align_yaw)).items():
+            for k, v in run(name, task, args.episodes, args.steps, args.seed, bool(args.align_yaw), args.grasp_offset).items():
                 total[k] += v
         n = max(total["lifted"], 1)
         print(f"| {name} | {total['lifted']} | {total['thrown']} ({total['thrown'] / n:.0%}) | "
