@@ -7,8 +7,11 @@ scene. Its last recorded frame gives the object's and the gripper's positions (o
 end: the recorder stores the observation each action was taken from). Prints counts by the direction
 of the breaking trial, by where the object went (which side of the arm's reach, off the table) and by
 what happened to it (carried: faster than the gripper ever moved: flung; else lifted above the table:
-carried; else pushed), how it left the hand (out of a closed gripper, or let go), and how many trials in a row broke the scene. With ``--plot`` also a top-down scatter of the
-end positions against the reach box and the spawn area.
+carried; else pushed), how it left the hand (out of a closed gripper, or let go), and how many trials in a row
+broke the scene. Then every grasp of every trial that lifted the object, by how far the object's centre was off
+the tool's across the fingers when they closed, and how often the object then left the closed gripper: an
+object gripped near its edge is squeezed out when the arm moves fast. With ``--plot`` also a top-down scatter
+of the end positions against the reach box and the spawn area.
 
     python benchmarks/unscheduled_resets.py outputs/experiments_cpu/runs/ariel_*_seed*-* --plot out.png
 """
@@ -27,6 +30,9 @@ from lerobot_ariel.sim.robot import RobotSettings
 from lerobot_ariel.sim.scene import SceneSettings
 
 HAND_M = 0.04  # an object centre this close to the tool centre is in the hand
+LIFT_M = 0.03  # a grasp lifted the object if its centre rose this far above where it rested
+OUT_M = 0.06  # an object held and then this far from the tool, the gripper still closed, left the gripper
+OFFSET_BINS_M = (0.0, 0.005, 0.01, 0.02, 0.04)
 
 
 def _frames(run: Path):
@@ -37,6 +43,59 @@ def _frames(run: Path):
         raise SystemExit(f"{run}: no online_data/data/*/*.parquet (not an ariel-finetune run folder?)")
     cols = ["episode_index", "frame_index", "observation.state", "observation.environment_state"]
     return pd.concat([pd.read_parquet(f, columns=cols) for f in files]).sort_values(["episode_index", "frame_index"])
+
+
+def _closing_axis(tcp_quat: np.ndarray) -> np.ndarray:
+    """The world direction the fingers close along, for the tool orientation ``tcp_quat`` (x, y, z, w): world x
+    at the simulator's gripper-down orientation, turned with the tool."""
+    from scipy.spatial.transform import Rotation
+
+    from lerobot_ariel.sim.robot import DOWN_ORIENTATION
+
+    turn = Rotation.from_quat(tcp_quat) * Rotation.from_quat(DOWN_ORIENTATION).inv()
+    return turn.apply([1.0, 0.0, 0.0])
+
+
+def grasps(run: Path) -> list[dict]:
+    """Every closing of the gripper that lifted the object: the object's offset from the tool across and along
+    the fingers at the closing frame, and whether it then left the still-closed gripper."""
+    out = []
+    for _, ep in _frames(run).groupby("episode_index"):
+        env = np.stack(ep["observation.environment_state"].to_numpy())
+        state = np.stack(ep["observation.state"].to_numpy())
+        closed = state[:, 15] == 0
+        for c in np.flatnonzero(~closed[:-1] & closed[1:]) + 1:
+            end = c
+            while end + 1 < len(state) and closed[end + 1]:
+                end += 1
+            obj, tool = env[c : end + 1, :3], state[c : end + 1, 6:9]
+            if obj[:, 2].max() - env[c, 2] < LIFT_M:
+                continue
+            dist = np.linalg.norm(obj - tool, axis=1)
+            held = np.flatnonzero(dist < HAND_M)
+            axis = _closing_axis(state[c, 9:13])[:2]
+            axis /= np.linalg.norm(axis)
+            offset = env[c, :2] - state[c, 6:8]
+            along = float(offset @ axis)
+            out.append({
+                "across": float(np.hypot(*offset) ** 2 - along**2) ** 0.5, "along": abs(along),
+                "ejected": bool(len(held) and (dist[held[0]:] > OUT_M).any()),
+            })  # fmt: skip
+    return out
+
+
+def grasp_table(rows: list[dict]) -> list[str]:
+    """Lines: lifting grasps by their offset across the fingers, how many left the closed gripper."""
+    lines = [f"  {len(rows)} grasps lifted the object, {sum(r['ejected'] for r in rows)} of them left the closed "
+             "gripper; by the object's offset from the tool across the fingers when they closed:"]  # fmt: skip
+    edges = OFFSET_BINS_M
+    for lo, hi in zip(edges, (*edges[1:], np.inf), strict=True):
+        b = [r for r in rows if lo <= r["across"] < hi]
+        if b:
+            k = sum(r["ejected"] for r in b)
+            span = f"{lo * 1000:.0f}-{hi * 1000:.0f} mm" if np.isfinite(hi) else f">= {lo * 1000:.0f} mm"
+            lines.append(f"    {span}: {k} of {len(b)} left the gripper ({k / len(b):.0%})")
+    return lines
 
 
 def breaking_trials(run: Path) -> list[dict]:
@@ -100,6 +159,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("runs", nargs="+", type=Path, help="ariel-finetune output folders")
     ap.add_argument("--plot", type=Path, help="write a top-down scatter of the end positions here")
     args = ap.parse_args(argv)
+    for run in args.runs:
+        if not (run / "metrics.jsonl").is_file():
+            raise SystemExit(f"{run}: no metrics.jsonl (not an ariel-finetune run folder?)")
     events, trials = [], 0
     for run in args.runs:
         events += breaking_trials(run)
@@ -115,10 +177,13 @@ def main(argv: list[str] | None = None) -> None:
     if len(speed):
         physics = SceneSettings().physics
         top = RobotSettings().xyz_action_scale / (physics.timestep * physics.substeps_per_action)
-        print(f"  flung objects' top speed: median {np.median(speed):.2f} m/s (the gripper's at most {top:.2f} m/s)")
+        print(f"  flung objects' top speed: median {np.median(speed):.2f} m/s (a full-scale action's mean tool speed: {top:.2f} m/s)")
     dist = np.asarray([e["gripper_to_object"] for e in events])
     if len(dist):
         print(f"  gripper-to-object at the end: median {np.median(dist):.3f} m, {np.mean(dist < 0.05):.0%} within 5 cm")
+    rows = [g for run in args.runs for g in grasps(run)]
+    if rows:
+        print("\n".join(grasp_table(rows)))
     if args.plot:
         _plot(events, args.plot)
         print(f"plot: {args.plot}")

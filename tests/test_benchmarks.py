@@ -9,6 +9,8 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from _cli import run_script_warm
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -121,3 +123,53 @@ def test_grasp_throws_counts_lifts_and_throws_per_variant_and_names_unknown_vari
     assert res.returncode != 0 and "--grasp_offset must be in [0, 0.05) metres, got 0.2" in res.stderr
     res = run_script_warm(BENCHMARKS / "grasp_throws.py", "--variants", "default,nope", timeout=120)
     assert res.returncode != 0 and "unknown --variants ['nope']; choose from" in res.stderr.strip().splitlines()[-1]
+
+
+def _fake_run(root, episodes: list[list[tuple]], broke_after: int):
+    """An ariel-finetune run folder with just what unscheduled_resets.py reads: ``episodes`` of frames (tool xyz,
+    object xyz, gripper open), the tool pointing down, and an unscheduled reset after trial ``broke_after``."""
+    import json
+
+    import pandas as pd
+
+    from lerobot_ariel.sim.robot import DOWN_ORIENTATION
+
+    rows = []
+    for e, frames in enumerate(episodes):
+        for f, (tool, obj, is_open) in enumerate(frames):
+            state = np.zeros(16, dtype=np.float32)
+            state[6:9], state[9:13], state[15] = tool, DOWN_ORIENTATION, is_open
+            env = np.zeros(28, dtype=np.float32)
+            env[:3] = obj
+            rows.append({"episode_index": e, "frame_index": f, "observation.state": state,
+                         "observation.environment_state": env})  # fmt: skip
+    (root / "online_data" / "data" / "chunk-000").mkdir(parents=True)
+    pd.DataFrame(rows).to_parquet(root / "online_data" / "data" / "chunk-000" / "file-000.parquet")
+    history = [{"kind": "train", "trial": t, "direction": "forward", "z_task": "put the cube on the plate",
+                "external_reset": "unscheduled" if t == broke_after + 1 else "",
+                "reset_cause": "the object is out of the arm's reach" if t == broke_after + 1 else ""}
+               for t in range(len(episodes) + 1)]  # fmt: skip
+    (root / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in history))
+    return root
+
+
+def test_unscheduled_resets_tells_how_the_object_left_the_hand_and_tabulates_grasp_offsets(tmp_path):
+    """A centred grasp that holds, and one 15 mm off-centre across the fingers (world y at the down pose) that
+    loses the object out of the closed gripper, which ends the trial out of reach: the breaking trial is
+    counted as left out of a closed gripper, and the grasp table puts one grasp in each offset bin."""
+    rest = -0.35
+    centred = [((0.6, 0.25, -0.30), (0.6, 0.25, rest), 1), ((0.6, 0.25, rest), (0.6, 0.25, rest), 1),
+               ((0.6, 0.25, rest), (0.6, 0.25, rest), 0), ((0.6, 0.25, -0.30), (0.6, 0.25, -0.30), 0),
+               ((0.6, 0.25, -0.26), (0.6, 0.25, -0.26), 0)]  # fmt: skip
+    thrown = [((0.6, 0.235, -0.30), (0.6, 0.25, rest), 1), ((0.6, 0.235, rest), (0.6, 0.25, rest), 1),
+              ((0.6, 0.235, rest), (0.6, 0.25, rest), 0), ((0.6, 0.235, -0.30), (0.6, 0.25, -0.30), 0),
+              ((0.62, 0.235, -0.29), (0.95, 0.25, -0.36), 0), ((0.62, 0.235, -0.29), (0.97, 0.25, -0.36), 0)]  # fmt: skip
+    run = _fake_run(tmp_path / "run", [centred, thrown], broke_after=1)
+    out = _script("unscheduled_resets.py", run)
+    assert "1 runs, 3 trials, 1 unscheduled resets" in out, out
+    assert "by left_hand: out of a closed gripper: 1" in out and "by direction: forward: 1" in out, out
+    assert "2 grasps lifted the object, 1 of them left the closed gripper" in out, out
+    assert "0-5 mm: 0 of 1 left the gripper (0%)" in out and "10-20 mm: 1 of 1 left the gripper (100%)" in out, out
+    res = run_script_warm(BENCHMARKS / "unscheduled_resets.py", tmp_path, timeout=120)  # not a run folder
+    last = res.stderr.strip().splitlines()[-1]
+    assert res.returncode != 0 and last == f"{tmp_path}: no metrics.jsonl (not an ariel-finetune run folder?)", last
