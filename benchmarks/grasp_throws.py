@@ -12,7 +12,7 @@ closing along world x) and closes that many metres off the object's centre acros
 side), as the learned policy's grasps that ended in an unscheduled reset did (RESULTS, "Issue 24, ninth session").
 
     python benchmarks/grasp_throws.py --episodes 40 --variants default,substeps,grip
-    python benchmarks/grasp_throws.py --episodes 10 --variants default,ramp,soft --grasp_offset 0.015
+    python benchmarks/grasp_throws.py --episodes 10 --variants default,noramp,soft --grasp_offset 0.015
 """
 
 from __future__ import annotations

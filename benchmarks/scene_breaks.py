@@ -46,9 +46,9 @@ VARIANTS = {
     "box": SceneSettings(robot=replace(RobotSettings(), carry_xy_low=(0.43, 0.12), carry_xy_high=(0.77, 0.38))),
     # softer arm motors: the same targets, reached with less acceleration
     "soft": SceneSettings(robot=replace(RobotSettings(), arm_forces=(20.0, 30.0, 20.0, 8.0, 8.0, 4.0))),
-    # each arm target reached over 8 of an action's 10 substeps (RobotSettings.joint_ramp_substeps): an
-    # even speed within the step instead of a rush to 2.5x its mean and a hard stop
-    "ramp": SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=8)),
+    # each arm target set at once (RobotSettings.joint_ramp_substeps=None), as before issue 24's ninth session:
+    # within each step the tool rushes to 2.5x its mean speed and brakes hard
+    "noramp": SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=None)),
 }
 
 

@@ -116,9 +116,9 @@ def test_grasp_throws_counts_lifts_and_throws_per_variant_and_names_unknown_vari
         lifted, thrown, out_of_reach = map(int, row.groups())
         assert lifted >= 1 and thrown <= lifted and out_of_reach <= lifted, out  # the noise-free grasp works
     # the off-centre grasp lifts the cube on both layouts (whether it is thrown is tests/test_env.py's question)
-    out = _script("grasp_throws.py", "--episodes", 2, "--tasks", "cube_on_plate", "--variants", "ramp",
+    out = _script("grasp_throws.py", "--episodes", 2, "--tasks", "cube_on_plate", "--variants", "noramp",
                   "--grasp_offset", 0.015)  # fmt: skip
-    assert "grasps 1.5 cm off-centre" in out and re.search(r"^\| ramp \| 2 \| [0-2] \(\d+%\)", out, re.M), out
+    assert "grasps 1.5 cm off-centre" in out and re.search(r"^\| noramp \| 2 \| [0-2] \(\d+%\)", out, re.M), out
     res = run_script_warm(BENCHMARKS / "grasp_throws.py", "--grasp_offset", "0.2", timeout=120)
     assert res.returncode != 0 and "--grasp_offset must be in [0, 0.05) metres, got 0.2" in res.stderr
     res = run_script_warm(BENCHMARKS / "grasp_throws.py", "--variants", "default,nope", timeout=120)

@@ -272,7 +272,7 @@ def test_a_ramped_arm_target_moves_the_tool_at_an_even_speed(make_env):
     from lerobot_ariel.sim.robot import RobotSettings
     from lerobot_ariel.sim.scene import SceneSettings
 
-    assert RobotSettings().joint_ramp_substeps is None, "off by default"
+    assert RobotSettings().joint_ramp_substeps == 8, "the default since issue 24's ninth session"
     peaks = {}
     for ramp in (None, 8):
         env = make_env(task="cube_on_plate", obs_type="state",

@@ -64,12 +64,13 @@ class RobotSettings:
     finger_position_gain: float = 0.3
     arm_forces: tuple[float, ...] = (60.0, 80.0, 60.0, 20.0, 20.0, 10.0)
     arm_position_gain: float = 0.3
-    # A new arm target is reached over this many physics substeps, the joint targets moved linearly from the
-    # last one (None: set at once), as the real arm's servos move on a time-based profile. Set at once, the
-    # position control accelerates the tool to about twice its mean speed within each action and then brakes
-    # it at about 10 g, which squeezes an object held 1-2 cm off-centre out of the fingers (RESULTS, "Issue 24,
-    # ninth session").
-    joint_ramp_substeps: int | None = None
+    # A new arm target is reached over this many physics substeps (of an action's 10), the joint targets moved
+    # linearly from the last one (None: set at once), as the real arm's servos move on a time-based profile.
+    # Set at once, the position control rushes the tool to about 2.5 times its mean speed within each action
+    # and brakes it at about 12 g, which squeezes an object held 1-2 cm off-centre out of the fingers. With 8,
+    # the held-out sweep's default needed 7 unscheduled resets in 1,800 trials instead of 30 (RESULTS, "Issue
+    # 24, ninth session").
+    joint_ramp_substeps: int | None = 8
     ik_iterations: int = 100
     ik_damping: float = 1e-3
     # Extra substeps run when the gripper opens or closes, so a grasp completes within one action.
