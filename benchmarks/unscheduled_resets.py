@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> None:
     if len(speed):
         physics = SceneSettings().physics
         top = RobotSettings().xyz_action_scale / (physics.timestep * physics.substeps_per_action)
-        print(f"  flung objects' top speed: median {np.median(speed):.2f} m/s (a full-scale action's mean tool speed: {top:.2f} m/s)")
+        print(f"  flung objects' top speed: median {np.median(speed):.2f} m/s (a full-scale action's commanded speed: {top:.2f} m/s)")
     dist = np.asarray([e["gripper_to_object"] for e in events])
     if len(dist):
         print(f"  gripper-to-object at the end: median {np.median(dist):.3f} m, {np.mean(dist < 0.05):.0%} within 5 cm")
