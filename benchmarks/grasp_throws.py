@@ -42,31 +42,10 @@ VARIANTS = {
 TASKS = ["duck_in_bowl", "teddy_in_bowl", "lego_in_pot", "cube_in_basket"]  # training pairs' objects
 
 
-def _off_centre_grasp(env, offset: float) -> bool:
-    """Approach, descend and close ``offset`` m across the fingers from the object's centre, then lift toward
-    the carrying height; True if the object is off the table."""
-    scene = env.scene
-    table = scene.settings.table_z
-
-    def go(goal, grip: float, n: int) -> None:
-        for _ in range(n):
-            tcp, _ = scene.robot.tcp_pose()
-            env.step(np.array([*np.clip(7.0 * (goal - tcp), -1, 1), 0, 0, 0, grip], dtype=np.float32))
-
-    obj, _ = scene.sim.pose(scene.target.uid)
-    x, y = obj[0], obj[1] + offset
-    go(np.array([x, y, table + 0.07]), 1.0, 8)
-    go(np.array([x, y, max(obj[2] - 0.02, scene.settings.robot.workspace_low[2])]), 1.0, 5)
-    go(np.array([x, y, obj[2]]), -1.0, 1)
-    tcp, _ = scene.robot.tcp_pose()
-    go(np.array([tcp[0], tcp[1], table + 0.13]), -1.0, 2)
-    return bool(scene.sim.pose(scene.target.uid)[0][2] - table > 0.04)
-
-
 def run(variant: str, task: str, episodes: int, steps: int, seed: int, align_yaw: bool = True,
         grasp_offset: float = 0.0) -> dict:  # fmt: skip
     from lerobot_ariel.envs.widowx_env import WidowXPickPlaceEnv
-    from lerobot_ariel.scripted import MOVE, ScriptedPickPlacePolicy, ScriptedSettings
+    from lerobot_ariel.scripted import MOVE, ScriptedPickPlacePolicy, ScriptedSettings, grasp_off_centre
 
     env = WidowXPickPlaceEnv(task=task, obs_type="state", scene_settings=VARIANTS[variant])
     policy = ScriptedPickPlacePolicy(env, ScriptedSettings(noise=0.0, align_yaw=align_yaw), seed=seed)
@@ -76,7 +55,7 @@ def run(variant: str, task: str, episodes: int, steps: int, seed: int, align_yaw
         for ep in range(episodes):
             env.reset(seed=seed + ep)
             if grasp_offset:
-                if not _off_centre_grasp(env, grasp_offset * rng.choice([-1.0, 1.0])):
+                if not grasp_off_centre(env, grasp_offset * rng.choice([-1.0, 1.0])):
                     continue
             else:
                 policy.reset()

@@ -163,3 +163,31 @@ class ScriptedPickPlacePolicy:
             a = a + self.rng.normal(0.0, s.noise, size=7)
             a = np.clip(a, -s.clip, s.clip)
         return a.astype(np.float32)
+
+
+def grasp_off_centre(env: WidowXPickPlaceEnv, offset: float, settings: ScriptedSettings | None = None) -> bool:
+    """Close the gripper ``offset`` m across the fingers from the target's centre, then lift two steps.
+
+    A probe, not a collection policy: the learned policy's grasps that ended in an unscheduled reset closed
+    1-2 cm off the object's centre (benchmarks/RESULTS.md, "Issue 24, ninth session"), which the scripted
+    policy never does. The gripper stays at its neutral yaw, whose fingers close along world x, so the offset
+    is along y. True if the object is then more than 4 cm above the table (two steps of lift reach about 5).
+    """
+    s = settings or ScriptedSettings()
+    scene = env.scene
+    table = scene.settings.table_z
+
+    def go(goal: np.ndarray, gripper: float, steps: int) -> None:
+        for _ in range(steps):
+            tcp, _ = scene.robot.tcp_pose()
+            move = np.clip(s.gain * (goal - tcp), -1.0, 1.0)
+            env.step(np.array([*move, 0.0, 0.0, 0.0, gripper], dtype=np.float32))
+
+    obj, _ = scene.sim.pose(scene.target.uid)
+    x, y = obj[0], obj[1] + offset
+    go(np.array([x, y, table + s.hover_height]), 1.0, 8)
+    go(np.array([x, y, max(obj[2] - s.descend_overshoot, scene.settings.robot.workspace_low[2])]), 1.0, 5)
+    go(np.array([x, y, obj[2]]), -1.0, 1)
+    tcp, _ = scene.robot.tcp_pose()
+    go(np.array([tcp[0], tcp[1], table + s.carry_height]), -1.0, 2)
+    return bool(scene.sim.pose(scene.target.uid)[0][2] - table > 0.04)

@@ -262,21 +262,27 @@ def _tool_speeds(robot, action) -> np.ndarray:
     return np.asarray(speeds)
 
 
+def _cube_on_plate_env(make_env, joint_ramp_substeps: int | None):
+    from dataclasses import replace
+
+    from lerobot_ariel.sim.robot import RobotSettings
+    from lerobot_ariel.sim.scene import SceneSettings
+
+    robot = replace(RobotSettings(), joint_ramp_substeps=joint_ramp_substeps)
+    return make_env(task="cube_on_plate", obs_type="state", scene_settings=SceneSettings(robot=robot))
+
+
 def test_a_ramped_arm_target_moves_the_tool_at_an_even_speed(make_env):
     """RobotSettings.joint_ramp_substeps: the joint target moves linearly to the IK goal over that many substeps,
     so a full-scale step runs at a near-even speed (without it, the position control rushes to about 2.5x the
     step's mean speed and brakes). The goal is the one an un-ramped step gets, and a teleport is not ramped."""
-    from dataclasses import replace
-
     from lerobot_ariel.errors import ArielError
     from lerobot_ariel.sim.robot import RobotSettings
-    from lerobot_ariel.sim.scene import SceneSettings
 
     assert RobotSettings().joint_ramp_substeps == 8, "the default since issue 24's ninth session"
     peaks = {}
     for ramp in (None, 8):
-        env = make_env(task="cube_on_plate", obs_type="state",
-                       scene_settings=SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=ramp)))  # fmt: skip
+        env = _cube_on_plate_env(make_env, ramp)
         env.reset(seed=0)
         robot = env.scene.robot
         goals = []
@@ -303,24 +309,12 @@ def test_a_ramped_arm_target_moves_the_tool_at_an_even_speed(make_env):
 def _off_centre_grasp_thrown(env, offset: float, seed: int) -> bool | None:
     """Grasp the target ``offset`` m across the fingers from its centre, lift, make 3 full-scale horizontal steps
     with the gripper closed: True if the object then lies more than 5 cm from the tool (None: no lift)."""
+    from lerobot_ariel.scripted import grasp_off_centre
+
     env.reset(seed=seed)
-    scene = env.scene
-    table = scene.settings.table_z
-
-    def go(goal, grip, n):
-        for _ in range(n):
-            tcp, _ = scene.robot.tcp_pose()
-            env.step(np.array([*np.clip(7 * (goal - tcp), -1, 1), 0, 0, 0, grip], dtype=np.float32))
-
-    obj, _ = scene.sim.pose(scene.target.uid)
-    x, y = obj[0], obj[1] + offset  # the fingers close along world x at the neutral yaw: y is across them
-    go(np.array([x, y, table + 0.07]), 1, 8)
-    go(np.array([x, y, max(obj[2] - 0.02, scene.settings.robot.workspace_low[2])]), 1, 5)
-    go(np.array([x, y, obj[2]]), -1, 1)
-    tcp, _ = scene.robot.tcp_pose()
-    go(np.array([tcp[0], tcp[1], table + 0.13]), -1, 2)
-    if scene.sim.pose(scene.target.uid)[0][2] - table < 0.04:
+    if not grasp_off_centre(env, offset):
         return None
+    scene = env.scene
     angle = np.random.default_rng(seed).uniform(0, 2 * np.pi)
     for i in range(6):
         env.step(np.array([np.cos(angle) * (i < 3), np.sin(angle) * (i < 3), 0, 0, 0, 0, -1], dtype=np.float32))
@@ -332,15 +326,9 @@ def test_with_the_ramp_an_object_held_off_centre_stays_in_the_fingers(make_env):
     """The learned policy's unscheduled resets start as grasps 1-2 cm off the object's centre, across the
     fingers: without the ramp a full-scale step squeezes such an object out and flings it at about twice the
     tool's mean speed; with the ramp it stays in the hand (RESULTS, "Issue 24, ninth session")."""
-    from dataclasses import replace
-
-    from lerobot_ariel.sim.robot import RobotSettings
-    from lerobot_ariel.sim.scene import SceneSettings
-
     thrown = {}
     for ramp in (None, 8):
-        env = make_env(task="cube_on_plate", obs_type="state",
-                       scene_settings=SceneSettings(robot=replace(RobotSettings(), joint_ramp_substeps=ramp)))  # fmt: skip
+        env = _cube_on_plate_env(make_env, ramp)
         runs = [_off_centre_grasp_thrown(env, sign * 0.015, seed) for seed in range(6) for sign in (-1, 1)]
         lifted = [r for r in runs if r is not None]
         assert len(lifted) >= 10, f"the off-centre grasp lifted only {len(lifted)} of 12"
