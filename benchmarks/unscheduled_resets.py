@@ -56,6 +56,13 @@ def _closing_axis(tcp_quat: np.ndarray) -> np.ndarray:
     return turn.apply([1.0, 0.0, 0.0])
 
 
+def offset_across_along(offset: np.ndarray, axis: np.ndarray) -> tuple[float, float]:
+    """The horizontal offset's distances across and along the fingers' closing ``axis`` (a unit 2-vector).
+    Across is the cross product, not sqrt(|offset|^2 - along^2), whose rounding goes below 0 for an offset
+    along the axis."""
+    return abs(float(offset[0] * axis[1] - offset[1] * axis[0])), abs(float(offset @ axis))
+
+
 def grasps(run: Path) -> list[dict]:
     """Every closing of the gripper that lifted the object: the object's offset from the tool across and along
     the fingers at the closing frame, and whether it then left the still-closed gripper."""
@@ -75,10 +82,9 @@ def grasps(run: Path) -> list[dict]:
             held = np.flatnonzero(dist < HAND_M)
             axis = _closing_axis(state[c, 9:13])[:2]
             axis /= np.linalg.norm(axis)
-            offset = env[c, :2] - state[c, 6:8]
-            along = float(offset @ axis)
+            across, along = offset_across_along(env[c, :2] - state[c, 6:8], axis)
             out.append({
-                "across": float(np.hypot(*offset) ** 2 - along**2) ** 0.5, "along": abs(along),
+                "across": across, "along": along,
                 "ejected": bool(len(held) and (dist[held[0]:] > OUT_M).any()),
             })  # fmt: skip
     return out

@@ -173,3 +173,20 @@ def test_unscheduled_resets_tells_how_the_object_left_the_hand_and_tabulates_gra
     res = run_script_warm(BENCHMARKS / "unscheduled_resets.py", tmp_path, timeout=120)  # not a run folder
     last = res.stderr.strip().splitlines()[-1]
     assert res.returncode != 0 and last == f"{tmp_path}: no metrics.jsonl (not an ariel-finetune run folder?)", last
+
+
+def test_unscheduled_resets_grasp_offsets_are_real_and_non_negative_along_the_fingers():
+    """An object exactly along the closing axis is 0 across: sqrt(|o|^2 - along^2) went complex in the ninth
+    session's 3-seed sweep (rounding below 0), which stopped the grasp table."""
+    spec = importlib.util.spec_from_file_location("unscheduled_resets", BENCHMARKS / "unscheduled_resets.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        axis = rng.normal(size=2)
+        axis /= np.linalg.norm(axis)
+        length = rng.uniform(0.001, 0.03)
+        across, along = module.offset_across_along(axis * length, axis)
+        assert isinstance(across, float) and 0.0 <= across < 1e-12 and abs(along - length) < 1e-12
+    across, along = module.offset_across_along(np.array([0.0, 0.015]), np.array([1.0, 0.0]))
+    assert (across, along) == (0.015, 0.0)
