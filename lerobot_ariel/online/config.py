@@ -38,7 +38,8 @@ REWARD_SOURCES = ("auto", "label", "classifier", "sim", "person_in_sim")
 METHODS = ("ariel", "fixed_task", "r3l")
 # The online phase's settings that are not the paper's, each measured (README "What the updates add"): the
 # stabilisers (RESULTS.md "update stability", "actor anchor"), training trials with the actor's mean action
-# (sampled actions fling objects out of reach: 8-13 unscheduled resets per 100 trials) and the actor's one-step
+# (sampled actions flung objects out of reach: 8-13 unscheduled resets per 100 trials; with the sim's joint
+# ramp, CEM alone 1.1-2.1 sampled, the default 0.0-0.4 with the mean) and the actor's one-step
 # TD advantage (policy.advantage, "td"). --preset=paper is the paper's algorithm as written. An explicit flag
 # (--actor_anchor, --explore, --policy.advantage) wins over the preset.
 PRESETS = {
