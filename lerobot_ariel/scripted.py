@@ -171,7 +171,7 @@ def grasp_off_centre(env: WidowXPickPlaceEnv, offset: float, settings: ScriptedS
     A probe, not a collection policy: the learned policy's grasps that ended in an unscheduled reset closed
     1-2 cm off the object's centre (benchmarks/RESULTS.md, "Issue 24, ninth session"), which the scripted
     policy never does. The gripper stays at its neutral yaw, whose fingers close along world x, so the offset
-    is along y. True if the object is then more than 4 cm above the table (two steps of lift reach about 5).
+    is along y. True if the object's centre is then more than 4 cm above the table.
     """
     s = settings or ScriptedSettings()
     scene = env.scene

@@ -176,8 +176,8 @@ def test_unscheduled_resets_tells_how_the_object_left_the_hand_and_tabulates_gra
 
 
 def test_unscheduled_resets_grasp_offsets_are_real_and_non_negative_along_the_fingers():
-    """An object exactly along the closing axis is 0 across: sqrt(|o|^2 - along^2) went complex in the ninth
-    session's 3-seed sweep (rounding below 0), which stopped the grasp table."""
+    """An object exactly along the closing axis is 0 across: sqrt(|o|^2 - along^2) went complex on the ramp
+    sweep's 3 seeds (rounding below 0) and stopped the grasp table (RESULTS, "Issue 24, tenth session")."""
     spec = importlib.util.spec_from_file_location("unscheduled_resets", BENCHMARKS / "unscheduled_resets.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
