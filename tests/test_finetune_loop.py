@@ -145,6 +145,30 @@ def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_pa
         Finetuner(cfg, env=ScheduledEnv(lambda trial, d: False))
 
 
+def test_explore_warmup_samples_the_warm_up_trials_then_acts_with_the_mean(offline, tmp_path):
+    from lerobot_ariel.dataset_schema import TASK_EMBEDDING
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    cfg = finetune_config(policy_dir, tmp_path / "run", explore=False, explore_warmup=True, warmup_trajectories=3,
+                          updates_per_trajectory=0, total_trials=5, trajectory_length=4, eval_episodes=0)  # fmt: skip
+    ft = Finetuner(cfg, env=ScheduledEnv(lambda t, d: False))
+    assert [ft.explores(t) for t in range(5)] == [True, True, True, False, False]
+    obs = ScheduledEnv(None)._obs()
+    for trial in range(5):
+        start = ft.buffer.size
+        ft.run_trial()
+        z = ft.buffer._arrays[TASK_EMBEDDING][start]
+        with ft.actors.acting():
+            mean = ft.act(obs, z, explore=False)
+        acted = ft.buffer._arrays["action"][start : ft.buffer.size - 1]  # the last row: the final s'
+        # the observation never changes here, so a mean-action trial repeats one action
+        assert np.allclose(acted, np.tile(mean, (4, 1)), atol=1e-6) == (trial >= 3), trial
+    # --explore=true samples every trial, whatever explore_warmup says
+    ft.cfg.explore = True
+    assert all(ft.explores(t) for t in range(5))
+
+
 def test_evaluate_runs_only_the_directions_asked_and_leaves_the_others_results_unchanged(offline, tmp_path):
     from lerobot_ariel.online.finetune import Finetuner
 

@@ -26,6 +26,8 @@ ingredients:
   - {adds: "mean actions, TD advantage", with: td_mean, without: td_sampled}
   - {adds: "the stabilisers (actor anchor, actor EMA), Q advantage and sampled actions", with: q_sampled,
      without: paper}
+  - {adds: "sampled warm-up trials, TD advantage", with: td_warm, without: td_mean}
+  - {adds: "sampled warm-up trials, CEM alone", with: cem_alone_warm, without: cem_alone_mean}
 methods:
   # Every method names the settings it compares (an unset one is the preset's, and the default preset changed on
   # 2026-12-20 to the TD advantage with mean actions, td_mean below): a run's folder hash holds what the preset
@@ -74,3 +76,15 @@ methods:
     label: "ARIEL: TD advantage, sampled actions"
     policy: prior
     finetune: {policy.advantage: td, explore: true}
+  # Added 2026-12-24 (session 16): the 50 warm-up trials sample from the actor, every later one acts with its mean
+  # (--explore_warmup). The idea came from the held-out runs' trial-50 evaluations (sampled-action runs had found
+  # better skills by then: 0.46 / 0.61 / 0.74 against 0.45 / 0.43 / 0.32); it was checked on lego_in_pot and
+  # duck_in_box (seed 0, against td_mean) before any run of it on the targets above
+  # (RESULTS.md "Issue 24, eleventh session").
+  td_warm:
+    label: "ARIEL: TD advantage, sampled warm-up, then mean actions"
+    policy: prior
+    baseline: cem_alone_warm
+    finetune: {policy.advantage: td, explore: false, explore_warmup: true}
+  cem_alone_warm: {label: "CEM alone, sampled warm-up, then mean actions", policy: prior,
+                   finetune: {updates_per_trajectory: 0, explore: false, explore_warmup: true}}

@@ -105,6 +105,9 @@ class FinetuneConfig:
     # training trials sample from the Gaussian actor (True) or act with its mean (False); unset: the preset's
     # (from scratch: sampled, a random actor's mean explores nothing)
     explore: bool | None = None
+    # the warm-up's trials (before the first gradient step) sample from the actor even with --explore=false:
+    # CEM's search, the only learning then, chooses among the prior skills from sampled trials' outcomes
+    explore_warmup: bool = False
     # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor"); unset: the preset's
     actor_anchor: float | None = None
     # act and deploy the Polyak-averaged actor, 0 off (RESULTS.md: "update stability"); unset: the preset's

@@ -200,7 +200,7 @@ class Finetuner:
         z = self.cem[d].sample(self.rng)  # line 5
         with self.actors.acting():  # line 6
             # s' kept after every action, the last one too: a label given at the trial's end reaches the critic
-            frames, _, success = rollout(self.env, self._actor(z, cfg.explore, self._controller(d)), obs,
+            frames, _, success = rollout(self.env, self._actor(z, self.explores(st.trial), self._controller(d)), obs,
                                          cfg.trajectory_length, self.obs_keys, self.obs_keys)  # fmt: skip
         backward = d == BACKWARD  # line 7
         self.recorder.write(st.trial, frames, self.descriptions[d], z, backward, reason is not None)
@@ -209,6 +209,10 @@ class Finetuner:
         if st.trial > cfg.warmup_trajectories and cfg.updates_per_trajectory:  # line 10
             row.update(self.train(cfg.updates_per_trajectory))
         return row
+
+    def explores(self, trial: int) -> bool:
+        """Whether training trial ``trial`` samples its actions (True) or acts with the actor's mean."""
+        return self.cfg.explore or (self.cfg.explore_warmup and trial < self.cfg.warmup_trajectories)
 
     def _bookkeep(self, d: str, z: np.ndarray, success: bool, reason: str | None, rewards: np.ndarray,
                   cause: str | None = None) -> dict:  # fmt: skip
