@@ -41,24 +41,38 @@ def _warm_env_is(environ) -> bool:
 
 
 def run_cli_group(name: str, *args, env: dict | None = None, timeout: int = 900) -> subprocess.CompletedProcess:
-    """``run_cli`` for a launcher that starts processes of its own (accelerate launch, torchrun): it runs in a
-    session of its own, and on a timeout its whole process group is killed, so no rank outlives the test."""
-    import signal
+    """``run_cli`` for a launcher that starts processes of its own (accelerate launch, torchrun). torchrun starts
+    each rank in a session of its own (torch.distributed.elastic's subprocess handler: start_new_session=True),
+    and a rank whose launcher died belongs to init, so neither the process group nor the process tree finds them
+    all. Every process the launcher starts inherits a tag in its environment: on a timeout, and after the launcher
+    exits, each process carrying it is killed, so no rank outlives the test or holds its pipes open."""
+    import uuid
 
+    import psutil
+
+    tag = uuid.uuid4().hex
     exe = str(Path(sys.executable).with_name(name))
     proc = subprocess.Popen([exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env, start_new_session=True)  # fmt: skip
+                            env={**(os.environ if env is None else env), "ARIEL_TEST_LAUNCH": tag},
+                            start_new_session=True)  # fmt: skip
+
+    def kill_tagged() -> None:
+        for p in psutil.process_iter():
+            try:
+                if p.environ().get("ARIEL_TEST_LAUNCH") == tag:
+                    p.kill()
+            except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
+                pass
+
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+        kill_tagged()
         out, err = proc.communicate()
-        raise AssertionError(f"{name} ran past {timeout} s; its process group was killed:\n{err[-3000:]}") from None
+        raise AssertionError(f"{name} ran past {timeout} s; it and every process it started were killed:\n"
+                             f"{err[-3000:]}") from None  # fmt: skip
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)  # a rank left behind by a launcher that exited
-        except ProcessLookupError:
-            pass
+        kill_tagged()  # a rank left behind by a launcher that exited
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 

@@ -93,6 +93,8 @@ def grad_worker(rank: int, world: int, store: str, out: str) -> None:
 
 
 def _probe_lerobot_train() -> None:
+    import accelerate
+    import torch.distributed as dist
     from lerobot.scripts.lerobot_train import main
 
     from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
@@ -112,24 +114,27 @@ def _probe_lerobot_train() -> None:
         seen["forwards"] += 1
         return forward(self, batch, *args, **kwargs)
 
-    ARIELPolicy.update, ARIELPolicy.forward = counted_update, observed_forward
-    main()
-    policy = seen.pop("policy")
-    seen["final"] = {k: v.detach().clone() for k, v in policy.state_dict().items()}
-    seen["tau"] = policy.config.tau
-    torch.save(seen, Path(os.environ["ARIEL_DDP_PROBE"]) / f"rank{os.environ.get('RANK', '0')}.pt")
-    import torch.distributed as dist
-
-    if dist.is_initialized():
-        # lerobot-train leaves its gloo group to the interpreter's teardown, where the DDP reducer's
-        # ProcessGroupGloo destructor joins a worker thread that waits on the peer; once the peer has exited,
-        # that join never returns (gdb on a hung rank, 2026-12-21: ~ProcessGroupGloo -> std::thread::join in
-        # dict_dealloc). Both ranks end the group together instead, then skip the teardown.
-        dist.barrier()
-        dist.destroy_process_group()
+    def end_training(self):
+        """lerobot-train's last call, after its last checkpoint and barrier: save what this process saw, wait for
+        the other, and leave without the teardown. The teardown can deadlock: once end_training has destroyed
+        the gloo group, freeing the DDP wrapper (train()'s frame) runs ~ProcessGroupGloo, which joins gloo's
+        worker thread while holding the GIL, and that thread may need the GIL to free a tensor of a finished
+        collective (gdb on a hung rank, 2026-12-24: Reducer::~Reducer -> ~ProcessGroupGloo -> thread::join in
+        the main thread, ~AsyncBarrierWork -> decref_pyobject -> take_gil in pt_gloo_runloop)."""
+        policy = seen.pop("policy")
+        seen["final"] = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+        seen["tau"] = policy.config.tau
+        torch.save(seen, Path(os.environ["ARIEL_DDP_PROBE"]) / f"rank{os.environ.get('RANK', '0')}.pt")
+        if dist.is_initialized():
+            dist.barrier()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
+
+    ARIELPolicy.update, ARIELPolicy.forward = counted_update, observed_forward
+    accelerate.Accelerator.end_training = end_training
+    main()
+    raise SystemExit("lerobot-train returned without calling Accelerator.end_training")
 
 
 if __name__ == "__main__":

@@ -27,9 +27,10 @@ from lerobot_ariel.policies.ariel.networks import GaussianActor
 STEPS, SAVE = 40, 39  # checkpoints after steps 39 and 40: the last step's Polyak update, seen from outside
 TESTS = Path(__file__).parent
 RECIPE = TESTS.parent / "configs" / "recipes" / "offline_state_cpu.json"
-# The rendezvous port is chosen here (free_port), not left to torchrun (port 0). A rank hung once past the test's
-# timeout (issue 27); it did not happen again here, so its cause is not known: a fixed port takes torchrun's
-# port-0 handling out of the picture, and run_cli_group kills the whole process group if it ever hangs again.
+# The rendezvous port is chosen here (free_port), not left to torchrun (port 0). A rank hung at exit, after its
+# last checkpoint, in suite runs on 2026-12-21 (issue 27) and three times on 2026-12-24: a GIL deadlock in torch's
+# gloo teardown, which tests/_ddp.py steps around (its end_training says how); run_cli_group kills every rank
+# if one ever hangs again.
 ACCELERATE = ["--multi_gpu", "--num_processes=2", "--num_machines=1", "--mixed_precision=no", "--dynamo_backend=no"]
 # torch's DDP reducer says this once per process (C++, not a Python warning) because lerobot-train asks for
 # find_unused_parameters=True for every policy: noise we cannot turn off, and torch's word that it found no
