@@ -13,6 +13,18 @@ from _finetune import ScheduledEnv, finetune_config, ft_args
 from lerobot_ariel.online.cem import CEMSettings
 
 
+def _one_trial(ft, obs: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run one training trial: (the actions it took, the acting actor's mean action at ``obs`` for its z, its z)."""
+    from lerobot_ariel.dataset_schema import TASK_EMBEDDING
+
+    start = ft.buffer.size
+    ft.run_trial()
+    z = ft.buffer._arrays[TASK_EMBEDDING][start]
+    with ft.actors.acting():
+        mean = ft.act(obs, z, explore=False)
+    return ft.buffer._arrays["action"][start : ft.buffer.size - 1], mean, z  # the last row: the final s'
+
+
 def test_direction_switches_only_on_success_and_external_resets_every_n(offline, tmp_path):
     from lerobot_ariel.online.finetune import Finetuner
 
@@ -87,7 +99,6 @@ def test_actor_anchor_holds_the_actor_near_the_offline_one(offline, tmp_path):
 
 
 def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_path):
-    from lerobot_ariel.dataset_schema import TASK_EMBEDDING
     from lerobot_ariel.online.finetune import FinetuneError, Finetuner
     from lerobot_ariel.policies.ariel.modeling_ariel import ARIELPolicy
 
@@ -115,12 +126,7 @@ def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_pa
     assert not np.allclose(acted, deployed)
     # a training trial acts with the average (mean actions and no updates here, to compare exactly)
     ft.cfg.explore, ft.cfg.updates_per_trajectory = False, 0
-    start = ft.buffer.size
-    ft.run_trial()
-    z_trial = ft.buffer._arrays[TASK_EMBEDDING][start]
-    with ft.actors.acting():
-        expected = ft.act(obs, z_trial, explore=False)
-    trial_actions = ft.buffer._arrays["action"][start : ft.buffer.size - 1]  # the last row: the final s'
+    trial_actions, expected, z_trial = _one_trial(ft, obs)
     np.testing.assert_allclose(trial_actions, np.tile(expected, (4, 1)), atol=1e-6)
     assert not np.allclose(ft.act(obs, z_trial, explore=False), expected)
     ft.cfg.explore, ft.cfg.updates_per_trajectory = True, 5
@@ -146,7 +152,6 @@ def test_actor_ema_acts_evaluates_and_deploys_the_polyak_average(offline, tmp_pa
 
 
 def test_explore_warmup_samples_the_warm_up_trials_then_acts_with_the_mean(offline, tmp_path):
-    from lerobot_ariel.dataset_schema import TASK_EMBEDDING
     from lerobot_ariel.online.finetune import Finetuner
 
     _, policy_dir = offline
@@ -156,12 +161,7 @@ def test_explore_warmup_samples_the_warm_up_trials_then_acts_with_the_mean(offli
     assert [ft.explores(t) for t in range(5)] == [True, True, True, False, False]
     obs = ScheduledEnv(None)._obs()
     for trial in range(5):
-        start = ft.buffer.size
-        ft.run_trial()
-        z = ft.buffer._arrays[TASK_EMBEDDING][start]
-        with ft.actors.acting():
-            mean = ft.act(obs, z, explore=False)
-        acted = ft.buffer._arrays["action"][start : ft.buffer.size - 1]  # the last row: the final s'
+        acted, mean, _ = _one_trial(ft, obs)
         # the observation never changes here, so a mean-action trial repeats one action
         assert np.allclose(acted, np.tile(mean, (4, 1)), atol=1e-6) == (trial >= 3), trial
     # --explore=true samples every trial, whatever explore_warmup says
