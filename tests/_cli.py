@@ -1,5 +1,6 @@
 """Running the installed console scripts as a user would, and making tiny datasets with them."""
 
+import contextlib
 import os
 import re
 import subprocess
@@ -58,11 +59,10 @@ def run_cli_group(name: str, *args, env: dict | None = None, timeout: int = 900)
 
     def kill_tagged() -> None:
         for p in psutil.process_iter():
-            try:
+            # a process that ended meanwhile, or one whose environment is not ours to read, is not the launcher's
+            with contextlib.suppress(psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
                 if p.environ().get("ARIEL_TEST_LAUNCH") == tag:
                     p.kill()
-            except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
-                pass
 
     try:
         out, err = proc.communicate(timeout=timeout)
