@@ -169,6 +169,34 @@ def test_explore_warmup_samples_the_warm_up_trials_then_acts_with_the_mean(offli
     assert all(ft.explores(t) for t in range(5))
 
 
+def test_explore_after_failures_samples_the_retries_until_a_success_or_a_reset(offline, tmp_path):
+    from lerobot_ariel.online.finetune import Finetuner
+
+    _, policy_dir = offline
+    wins = {3, 8}  # trial 0 and trial 6 start with a person's reset (every 6)
+    cfg = finetune_config(policy_dir, tmp_path / "run", explore=False, explore_after_failures=2,
+                          warmup_trajectories=100, updates_per_trajectory=0, total_trials=11, external_reset_every=6,
+                          trajectory_length=4, eval_episodes=0)  # fmt: skip
+    ft = Finetuner(cfg, env=ScheduledEnv(lambda t, d: t in wins))
+    obs = ScheduledEnv(None)._obs()
+    sampled = []
+    for _ in range(11):
+        acted, mean, _ = _one_trial(ft, obs)
+        # the observation never changes here, so a mean-action trial repeats one action
+        sampled.append(not np.allclose(acted, np.tile(mean, (4, 1)), atol=1e-6))
+    # trials 0-1 fail (0 in a row, then 1): mean; 2-3 follow 2 and 3 failures: sampled; 3 succeeds, so 4-5 act
+    # with the mean (0, 1 failures); 6 starts with a reset: mean; 7 follows 1 failure: mean; 8 follows 2: sampled
+    # and succeeds; 9-10 follow 0 and 1: mean
+    assert sampled == [False, False, True, True, False, False, False, False, True, False, False]
+    assert [h["success"] for h in ft.state.history] == [t in wins for t in range(11)]
+    assert ft.failures_in_a_row() == 2
+    # --explore=true samples every trial, whatever explore_after_failures says
+    ft.cfg.explore = True
+    assert ft.explores(11, fresh_scene=True)
+    with pytest.raises(ValueError, match="explore_after_failures cannot be negative"):
+        finetune_config(policy_dir, tmp_path / "bad", explore_after_failures=-1)
+
+
 def test_evaluate_runs_only_the_directions_asked_and_leaves_the_others_results_unchanged(offline, tmp_path):
     from lerobot_ariel.online.finetune import Finetuner
 

@@ -108,6 +108,10 @@ class FinetuneConfig:
     # the warm-up's trials (before the first gradient step) sample from the actor even with --explore=false:
     # CEM's search, the only learning then, chooses among the prior skills from sampled trials' outcomes
     explore_warmup: bool = False
+    # a trial samples from the actor once this many trials in a row have failed since the scene last changed by a
+    # success or a person's reset, even with --explore=false; 0: never. With the mean action a retry from the same
+    # scene repeats the same motion: 1-5 % of such retries succeeded (RESULTS.md, "Issue 24, twelfth session")
+    explore_after_failures: int = 0
     # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor"); unset: the preset's
     actor_anchor: float | None = None
     # act and deploy the Polyak-averaged actor, 0 off (RESULTS.md: "update stability"); unset: the preset's
@@ -145,6 +149,7 @@ class FinetuneConfig:
             (self.batch_size >= 2, "batch_size must be at least 2"),
             (self.updates_per_trajectory >= 0, "updates_per_trajectory cannot be negative"),
             (self.warmup_trajectories >= 0, "warmup_trajectories cannot be negative"),
+            (self.explore_after_failures >= 0, "explore_after_failures cannot be negative (0 turns it off)"),
             (self.actor_anchor >= 0, "actor_anchor must be >= 0 (0 turns it off)"),
             (0 <= self.actor_ema < 1, "actor_ema must be in [0, 1) (0 turns it off; e.g. 0.005)"),
             (self.eval_every >= 1, "eval_every must be at least 1"),

@@ -200,7 +200,8 @@ class Finetuner:
         z = self.cem[d].sample(self.rng)  # line 5
         with self.actors.acting():  # line 6
             # s' kept after every action, the last one too: a label given at the trial's end reaches the critic
-            frames, _, success = rollout(self.env, self._actor(z, self.explores(st.trial), self._controller(d)), obs,
+            explore = self.explores(st.trial, fresh_scene=reason is not None)
+            frames, _, success = rollout(self.env, self._actor(z, explore, self._controller(d)), obs,
                                          cfg.trajectory_length, self.obs_keys, self.obs_keys)  # fmt: skip
         backward = d == BACKWARD  # line 7
         self.recorder.write(st.trial, frames, self.descriptions[d], z, backward, reason is not None)
@@ -210,9 +211,27 @@ class Finetuner:
             row.update(self.train(cfg.updates_per_trajectory))
         return row
 
-    def explores(self, trial: int) -> bool:
-        """Whether training trial ``trial`` samples its actions (True) or acts with the actor's mean."""
-        return self.cfg.explore or (self.cfg.explore_warmup and trial < self.cfg.warmup_trajectories)
+    def explores(self, trial: int, fresh_scene: bool = False) -> bool:
+        """Whether training trial ``trial`` (the next one, for ``--explore_after_failures``) samples its actions
+        (True) or acts with the actor's mean; ``fresh_scene``: it starts with an external reset."""
+        cfg = self.cfg
+        if cfg.explore or (cfg.explore_warmup and trial < cfg.warmup_trajectories):
+            return True
+        retries = cfg.explore_after_failures
+        return bool(retries) and not fresh_scene and self.failures_in_a_row() >= retries
+
+    def failures_in_a_row(self) -> int:
+        """Failed trials since the scene last changed by a success or an external reset (that trial included).
+
+        With ARIEL's rule (the direction switches only on a success) these are retries of one direction."""
+        n = 0
+        for row in reversed(self.state.history):
+            if row["success"]:
+                break
+            n += 1
+            if row["external_reset"]:
+                break
+        return n
 
     def _bookkeep(self, d: str, z: np.ndarray, success: bool, reason: str | None, rewards: np.ndarray,
                   cause: str | None = None) -> dict:  # fmt: skip
