@@ -2,6 +2,7 @@
 folders, the session's tiny prior data and 2-step policy), checking that its tables print. The figures
 themselves mean nothing at this size; the full-size runs are in benchmarks/RESULTS.md."""
 
+import importlib.util
 import json
 import re
 from pathlib import Path
@@ -98,6 +99,10 @@ def test_update_diagnosis_compares_with_cem_alone_and_reads_every_checkpoint(off
     text = _script("update_diagnosis.py", "--run", runs["updates"], "--cem_run", runs["cem"], "--out", out)
     assert "| trial | CEM alone fwd | CEM alone bwd | updates fwd | updates bwd |" in text, text
     assert "CEM alone: 0 updates" in text and "updates: 6 updates" in text, text
+    assert re.search(r"\| CEM alone \| forward \| \d+, \d+, (\d\.\d\d|-) \| \d+, \d+, (\d\.\d\d|-) \| \d\.\d\d \|", text), text
+    header = next(line for line in text.splitlines() if line.startswith("| policy | direction | Q |"))
+    row = next(line for line in text.splitlines() if line.startswith("| offline | forward |"))
+    assert header.count("|") == row.count("|"), (header, row)  # every figure under its own column
     for policy in ("offline", "trial 2", "trial 4"):
         assert re.search(rf"\| {policy} \| forward \| -?\d+\.\d\d \| \d+\.\d\d \|", text), text
     assert (out / "update_diagnosis.png").stat().st_size > 5000
@@ -108,6 +113,24 @@ def test_update_diagnosis_compares_with_cem_alone_and_reads_every_checkpoint(off
     assert {r["policy"] for r in rows} == {"offline", "trial 2", "trial 4"}
     # 20 frames of 4 trials, the last trial still pending (flushed every 3): all read; MC returns per trial
     assert sum(r["frames"] for r in rows if r["policy"] == "offline") == 20
+
+
+def test_first_tries_and_retries_split_trials_by_what_they_start_from():
+    spec = importlib.util.spec_from_file_location("update_diagnosis", EXPERIMENTS / "update_diagnosis.py")
+    diagnosis = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(diagnosis)
+    f, b = "forward", "backward"
+    rows = [(f, False, "scheduled"), (f, False, ""), (f, True, ""), (b, False, ""), (b, False, "unscheduled"),
+            (b, True, ""), (f, True, ""), (b, False, "scheduled"), (b, False, "")]  # fmt: skip
+    history = [{"trial": i, "direction": d, "success": s, "external_reset": r} for i, (d, s, r) in enumerate(rows)]
+    got = diagnosis.first_tries_and_retries(history)
+    # forward: trial 0 (a reset) and 6 (after a success) are first tries, 1 and 2 retries (2 succeeds);
+    # backward: 3 (after a success), 4 (a reset) and 7 (a reset) first, 5 (succeeds) and 8 retries
+    assert got == {"forward": {"first": {"trials": 2, "successes": 1}, "retry": {"trials": 2, "successes": 1}},
+                   "backward": {"first": {"trials": 3, "successes": 0}, "retry": {"trials": 2, "successes": 1}}}
+    after_warmup = diagnosis.first_tries_and_retries(history, start=5)
+    assert after_warmup["forward"] == {"first": {"trials": 1, "successes": 1}, "retry": {"trials": 0, "successes": 0}}
+    assert after_warmup["backward"] == {"first": {"trials": 1, "successes": 0}, "retry": {"trials": 2, "successes": 1}}
 
 
 def test_image_probe_scores_the_camera_beside_the_arm_state_and_a_trained_policy(offline_images, tmp_path):

@@ -15,6 +15,8 @@ run's own online data, measures what AWAC's actor update is driven by:
 - the AWAC weight mass that successful trials' frames get in batches of online frames, against their share
   of the frames (1.0: no preference), with the advantage the policy trains its actor on (``--policy.advantage``);
 - how far the actor's mean action moved from the offline actor's on the online states.
+- for both runs, the training trials that retry a direction after a failure in the same scene against first
+  tries: how often each succeeds, and what share of the trials are retries (a loop stuck on a failing skill).
 
     python benchmarks/learning/update_diagnosis.py --run outputs/ft --cem_run outputs/ft_cem --out outputs/diagnosis
 """
@@ -198,6 +200,41 @@ def evals_table(runs: dict[str, dict]) -> list[str]:
     return lines
 
 
+def first_tries_and_retries(history: list[dict], start: int = 0) -> dict:
+    """Training trials from ``start`` on, per direction, split by what they start from: a first try (the trial
+    before it succeeded, or a person reset the scene) or a retry (the trial before it failed in the same scene).
+
+    With the mean action a retry repeats the motion that just failed unless the scene moved, so retries that
+    rarely succeed and fill most trials mean the loop is stuck until the next reset: the controller that is
+    evaluated then gets few trials of its own (RESULTS.md, "Issue 24, twelfth session")."""
+    out = {}
+    for d in ("forward", "backward"):
+        cell = {"first": [0, 0], "retry": [0, 0]}  # [trials, successes]
+        for prev, row in zip([None, *history], history, strict=False):
+            if row["trial"] < start or row["direction"] != d:
+                continue
+            kind = "retry" if prev is not None and not prev["success"] and not row["external_reset"] else "first"
+            cell[kind][0] += 1
+            cell[kind][1] += int(row["success"])
+        out[d] = {k: {"trials": n, "successes": w} for k, (n, w) in cell.items()}
+    return out
+
+
+def retries_table(runs: dict[str, dict]) -> list[str]:
+    lines = ["", "Training trials after the warm-up: first tries (after a success or a person's reset) and retries "
+             "(after a failure, same scene): trials, successes, success rate",
+             "", "| run | direction | first tries | retries | share of trials that are retries |",
+             "|---|---|---|---|---:|"]  # fmt: skip
+    for name, st in runs.items():
+        total = sum(1 for r in st["history"] if r["trial"] >= (st.get("_warmup") or 0))
+        for d, cell in first_tries_and_retries(st["history"], st.get("_warmup") or 0).items():
+            f, r = cell["first"], cell["retry"]
+            rate = [f"{c['successes'] / c['trials']:.2f}" if c["trials"] else "-" for c in (f, r)]
+            lines.append(f"| {name} | {d} | {f['trials']}, {f['successes']}, {rate[0]} | {r['trials']}, "
+                         f"{r['successes']}, {rate[1]} | {r['trials'] / max(total, 1):.2f} |")  # fmt: skip
+    return lines
+
+
 def plot(rows: list[dict], curves: dict, out: Path) -> None:
     import matplotlib
 
@@ -253,6 +290,7 @@ def main():
         runs = {"CEM alone": cem, "updates": state}
     print(f"# {saved['env']['task']}: {args.run}" + (f" beside {args.cem_run}" if args.cem_run else ""))
     print("\n".join(evals_table(runs)))
+    print("\n".join(retries_table(runs)))
 
     policies = policies_of(args.run, saved)
     if len(policies) > args.max_policies:
@@ -290,8 +328,8 @@ def main():
     print(f"\nonline data: {int(table['trial'].max()) + 1} trials, {len(won)} frames, "
           f"{won[~table['backward']].mean():.2f} of forward frames in successful trials")  # fmt: skip
     print("\n| policy | direction | Q | MC return | Q - MC | corr(Q, MC) | Q AUC | Q AUC, first step | advantage AUC "
-          "| A success / fail | weight lift | actor drift |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| TD advantage AUC | A success / fail | weight lift | actor drift |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['policy']} | {r['direction']} | {r['q']:.2f} | {r['mc_return']:.2f} | {r['bias']:+.2f} | "
               f"{r['q_mc_corr']:.2f} | {r['q_success_auc']:.2f} | {r['start_q_success_auc']:.2f} | "
