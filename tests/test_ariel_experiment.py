@@ -60,6 +60,8 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
             "Cal-QL critics", "ARIEL: TD advantage, sampled actions", "CEM alone, mean actions",
             "ARIEL: TD advantage, mean actions (the default since 2026-12-20)",
             "ARIEL: Q advantage, mean actions (the quickstart until 2026-12-20)",
+            "ARIEL: TD advantage, sampled warm-up, then mean actions", "CEM alone, sampled warm-up, then mean actions",
+            "ARIEL: TD advantage, mean actions, sampled retries", "CEM alone, mean actions, sampled retries",
         ],
         "robot_configuration": [
             "camera + arm state, end-of-trial labels, widowx_sim (ARIEL)",
@@ -97,6 +99,9 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
     assert episodes == {big: 6, small: 4}, episodes
     # online_updates: each new configuration trains an offline policy of its own (a method's train flags) and
     # fine-tunes it with its own online flags; the others share one prior policy
+    assert configs["td_retry_duck_in_box_seed0"]["explore_after_failures"] == 1
+    assert configs["cem_alone_retry_duck_in_box_seed0"]["updates_per_trajectory"] == 0
+    assert configs["td_warm_duck_in_box_seed0"]["explore_warmup"] is True
     assert configs["rlpd_duck_in_box_seed0"]["prior_fraction"] == 0.5
     assert configs["rlpd_duck_in_box_seed0"]["updates_per_trajectory"] == 160
     assert configs["cem_alone_duck_in_box_seed0"]["updates_per_trajectory"] == 0

@@ -28,6 +28,8 @@ ingredients:
      without: paper}
   - {adds: "sampled warm-up trials, TD advantage", with: td_warm, without: td_mean}
   - {adds: "sampled warm-up trials, CEM alone", with: cem_alone_warm, without: cem_alone_mean}
+  - {adds: "sampled retries after a failure, TD advantage", with: td_retry, without: td_mean}
+  - {adds: "sampled retries after a failure, CEM alone", with: cem_alone_retry, without: cem_alone_mean}
 methods:
   # Every method names the settings it compares (an unset one is the preset's, and the default preset changed on
   # 2026-12-20 to the TD advantage with mean actions, td_mean below): a run's folder hash holds what the preset
@@ -88,3 +90,16 @@ methods:
     finetune: {policy.advantage: td, explore: false, explore_warmup: true}
   cem_alone_warm: {label: "CEM alone, sampled warm-up, then mean actions", policy: prior,
                    finetune: {updates_per_trajectory: 0, explore: false, explore_warmup: true}}
+  # Added 2026-12-24 (session 17): a trial that retries a direction after a failure in the same scene samples from
+  # the actor, first tries act with its mean (--explore_after_failures=1). The idea came from the held-out runs'
+  # histories (benchmarks/learning/update_diagnosis.py): with the mean action 87-91 % of the default's trials on
+  # cyan_stone_in_box and duck_in_pot were such retries, and 1-5 % of them succeeded. It was checked on lego_in_pot
+  # and duck_in_box (seed 0, against td_mean) before any run of it on the targets above, and not adopted there
+  # (RESULTS.md "Issue 24, twelfth session").
+  td_retry:
+    label: "ARIEL: TD advantage, mean actions, sampled retries"
+    policy: prior
+    baseline: cem_alone_retry
+    finetune: {policy.advantage: td, explore: false, explore_after_failures: 1}
+  cem_alone_retry: {label: "CEM alone, mean actions, sampled retries", policy: prior,
+                    finetune: {updates_per_trajectory: 0, explore: false, explore_after_failures: 1}}
