@@ -93,7 +93,7 @@ methods:
   # Added 2026-12-24 (session 17): a trial that retries a direction after a failure in the same scene samples from
   # the actor, first tries act with its mean (--explore_after_failures=1). The idea came from the held-out runs'
   # histories (benchmarks/learning/update_diagnosis.py): with the mean action 87-91 % of the default's trials on
-  # cyan_stone_in_box and duck_in_pot were such retries, and 1-5 % of them succeeded. It was checked on lego_in_pot
+  # cyan_stone_in_box and duck_in_pot were such retries, and 1-9 % of them succeeded. It was checked on lego_in_pot
   # and duck_in_box (seed 0, against td_mean) before any run of it on the targets above, and not adopted there
   # (RESULTS.md "Issue 24, twelfth session").
   td_retry:

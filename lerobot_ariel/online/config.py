@@ -110,7 +110,8 @@ class FinetuneConfig:
     explore_warmup: bool = False
     # a trial samples from the actor once this many trials in a row have failed since the scene last changed by a
     # success or a person's reset, even with --explore=false; 0: never. With the mean action a retry from the same
-    # scene repeats the same motion: 1-5 % of such retries succeeded (RESULTS.md, "Issue 24, twelfth session")
+    # scene repeats the same motion: 1-9 % of such retries succeeded on two held-out targets (RESULTS.md, "Issue 24,
+    # twelfth session")
     explore_after_failures: int = 0
     # trust region toward the offline actor, 0 off (RESULTS.md: "actor anchor"); unset: the preset's
     actor_anchor: float | None = None
