@@ -223,7 +223,7 @@ def first_tries_and_retries(history: list[dict], start: int = 0) -> dict:
 def retries_table(runs: dict[str, dict]) -> list[str]:
     lines = ["", "Training trials after the warm-up: first tries (after a success or a person's reset) and retries "
              "(after a failure, same scene): trials, successes, success rate",
-             "", "| run | direction | first tries | retries | share of trials that are retries |",
+             "", "| run | direction | first tries | retries | these retries' share of all trials |",
              "|---|---|---|---|---:|"]  # fmt: skip
     for name, st in runs.items():
         total = sum(1 for r in st["history"] if r["trial"] >= (st.get("_warmup") or 0))

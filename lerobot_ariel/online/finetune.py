@@ -212,8 +212,8 @@ class Finetuner:
         return row
 
     def explores(self, trial: int, fresh_scene: bool = False) -> bool:
-        """Whether training trial ``trial`` (the next one, for ``--explore_after_failures``) samples its actions
-        (True) or acts with the actor's mean; ``fresh_scene``: it starts with an external reset."""
+        """Whether the next training trial, number ``trial``, samples its actions (True) or acts with the actor's
+        mean; ``fresh_scene``: it starts with an external reset (``--explore_after_failures`` reads the history)."""
         cfg = self.cfg
         if cfg.explore or (cfg.explore_warmup and trial < cfg.warmup_trajectories):
             return True
