@@ -69,6 +69,26 @@ class ResetFreeRule:
         return other_direction(direction) if success else direction
 
 
+def is_retry(previous: dict[str, Any] | None, row: dict[str, Any]) -> bool:
+    """Whether the trial of history row ``row`` retried in the scene the trial before it (``previous``) failed in:
+    no success and no person's reset between them. With the mean action such a retry repeats the motion that just
+    failed unless the scene moved (RESULTS.md, "Issue 24, twelfth session")."""
+    return previous is not None and not previous["success"] and not row["external_reset"]
+
+
+def failures_in_a_row(history: list[dict[str, Any]]) -> int:
+    """Failed trials at the end of ``history`` since the scene last changed by a success or an external reset
+    (that trial included). With ARIEL's rule (the direction switches only on a success) they retry one direction."""
+    n = 0
+    for i in range(len(history) - 1, -1, -1):
+        if history[i]["success"]:
+            break
+        n += 1
+        if not is_retry(history[i - 1] if i else None, history[i]):
+            break
+    return n
+
+
 def rollout(
     world: TrialEnv, act: Action, obs: dict[str, Any], steps: int, keys: list[str], next_keys: tuple[str, ...] = ()
 ) -> tuple[dict[str, np.ndarray], dict[str, Any], bool]:

@@ -171,6 +171,7 @@ def test_explore_warmup_samples_the_warm_up_trials_then_acts_with_the_mean(offli
 
 def test_explore_after_failures_samples_the_retries_until_a_success_or_a_reset(offline, tmp_path):
     from lerobot_ariel.online.finetune import Finetuner
+    from lerobot_ariel.practice import failures_in_a_row
 
     _, policy_dir = offline
     wins = {3, 8}  # trial 0 and trial 6 start with a person's reset (every 6)
@@ -189,7 +190,7 @@ def test_explore_after_failures_samples_the_retries_until_a_success_or_a_reset(o
     # and succeeds; 9-10 follow 0 and 1: mean
     assert sampled == [False, False, True, True, False, False, False, False, True, False, False]
     assert [h["success"] for h in ft.state.history] == [t in wins for t in range(11)]
-    assert ft.failures_in_a_row() == 2
+    assert failures_in_a_row(ft.state.history) == 2
     # --explore=true samples every trial, whatever explore_after_failures says
     ft.cfg.explore = True
     assert ft.explores(11, fresh_scene=True)

@@ -207,13 +207,15 @@ def first_tries_and_retries(history: list[dict], start: int = 0) -> dict:
     With the mean action a retry repeats the motion that just failed unless the scene moved, so retries that
     rarely succeed and fill most trials mean the loop is stuck until the next reset: the controller that is
     evaluated then gets few trials of its own (RESULTS.md, "Issue 24, twelfth session")."""
+    from lerobot_ariel.practice import is_retry
+
     out = {}
     for d in ("forward", "backward"):
         cell = {"first": [0, 0], "retry": [0, 0]}  # [trials, successes]
         for prev, row in zip([None, *history], history, strict=False):
             if row["trial"] < start or row["direction"] != d:
                 continue
-            kind = "retry" if prev is not None and not prev["success"] and not row["external_reset"] else "first"
+            kind = "retry" if is_retry(prev, row) else "first"
             cell[kind][0] += 1
             cell[kind][1] += int(row["success"])
         out[d] = {k: {"trials": n, "successes": w} for k, (n, w) in cell.items()}

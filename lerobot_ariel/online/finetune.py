@@ -39,7 +39,15 @@ import torch
 
 from ..dataset_schema import BACKWARD, DIRECTIONS, FORWARD, REWARD, SIM_ROBOT_TYPE, TASK_EMBEDDING
 from ..ownership import folder_lock
-from ..practice import SCHEDULED, UNSCHEDULED, ResetFreeRule, evaluate, evaluation_layouts, rollout
+from ..practice import (
+    SCHEDULED,
+    UNSCHEDULED,
+    ResetFreeRule,
+    evaluate,
+    evaluation_layouts,
+    failures_in_a_row,
+    rollout,
+)
 from ..trial_envs import TrialEnv
 from .actors import ActorVariants
 from .buffer import OnlineBuffer, load_prior, prior_sample, to_policy_batch
@@ -218,20 +226,7 @@ class Finetuner:
         if cfg.explore or (cfg.explore_warmup and trial < cfg.warmup_trajectories):
             return True
         retries = cfg.explore_after_failures
-        return bool(retries) and not fresh_scene and self.failures_in_a_row() >= retries
-
-    def failures_in_a_row(self) -> int:
-        """Failed trials since the scene last changed by a success or an external reset (that trial included).
-
-        With ARIEL's rule (the direction switches only on a success) these are retries of one direction."""
-        n = 0
-        for row in reversed(self.state.history):
-            if row["success"]:
-                break
-            n += 1
-            if row["external_reset"]:
-                break
-        return n
+        return bool(retries) and not fresh_scene and failures_in_a_row(self.state.history) >= retries
 
     def _bookkeep(self, d: str, z: np.ndarray, success: bool, reason: str | None, rewards: np.ndarray,
                   cause: str | None = None) -> dict:  # fmt: skip
