@@ -28,6 +28,7 @@ import json
 import os
 import random
 import shutil
+import shlex
 import signal
 import statistics
 import subprocess
@@ -191,6 +192,7 @@ def run_finetune(args, work: Path, rng: random.Random) -> dict:
             f"--external_reset_every={args.external_reset_every}", f"--warmup_trajectories={args.warmup}",
             f"--eval_every={args.eval_every}", f"--eval_episodes={args.eval_episodes}",
             f"--dataset_flush_every={args.flush_every}", "--updates_per_trajectory=5", "--resume=true",
+            *shlex.split(args.finetune_args),
         ]  # fmt: skip
 
     ref = Attempt(cmd(work / "reference"), work / "reference.log")
@@ -380,6 +382,8 @@ def main(argv=None) -> int:
     ap.add_argument("--eval_episodes", type=int, default=2)
     ap.add_argument("--flush_every", type=int, default=4)
     ap.add_argument("--external_reset_every", type=int, default=10)
+    ap.add_argument("--finetune_args", default="", help="finetune: more ariel-finetune flags, e.g. "
+                    "'--explore_after_failures=1' (a setting whose state lives in the run's history)")
     ap.add_argument("--tasks", default="cube_in_box,duck_in_bowl", help="collect: forward tasks")
     ap.add_argument("--trajectories", type=int, default=40, help="collect: per task")
     ap.add_argument("--steps", type=int, default=20, help="collect: per trajectory")

@@ -23,9 +23,13 @@ def test_random_sigkills_of_ariel_finetune_lose_nothing(offline, tmp_path):
     prior, policy_dir = offline
     result = _harness("finetune", "--policy", policy_dir, "--prior", prior, "--task", "duck_in_box", "--kills", 3,
                       "--trials", 16, "--eval_every", 8, "--eval_episodes", 1, "--flush_every", 2,
-                      "--external_reset_every", 5, "--warmup", 4, "--seed", 1, "--work", tmp_path)  # fmt: skip
+                      "--external_reset_every", 5, "--warmup", 4, "--seed", 1, "--work", tmp_path,
+                      "--finetune_args=--explore_after_failures=1")  # fmt: skip
     assert result["kills"] == 3 and result["resumes_ok"] == 3 and result["lost_events"] == 0
     assert result["problems"] == []
+    # the runs decided from their resumed history whether a retry samples: the flag reached every attempt
+    for run in [tmp_path / "reference", *tmp_path.glob("killed*/")]:
+        assert json.loads((run / "finetune_config.json").read_text())["explore_after_failures"] == 1, run
 
 
 def test_random_sigkills_of_ariel_collect_give_the_uninterrupted_dataset(tmp_path):
