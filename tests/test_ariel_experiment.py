@@ -345,6 +345,12 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     planner = Planner(tmp_path, load_scale("cpu"), "cpu")
     jobs = planner.plan(exp)
     final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_sampled", 0): 0.7, ("td_sampled", 1): 0.9}
+    # td_sampled's training trials: a first try after a person's reset, two retries (seed 0's last one succeeds), a
+    # first backward try after that success (seed 1: after a person's reset) and one after an unscheduled reset
+    trial = lambda d, ok, reset="": {"direction": d, "success": ok, "external_reset": reset}  # noqa: E731
+    histories = {seed: [trial("forward", False, "scheduled"), trial("forward", False), trial("forward", seed == 0),
+                        trial("backward", False, "" if seed == 0 else "scheduled"),
+                        trial("backward", False, "unscheduled")] for seed in (0, 1)}
     for job in jobs:
         if job.stage == "finetune":
             run = Path(job.info["run"])
@@ -353,7 +359,8 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
             evals = [{"trial": t, "forward_success": f, "backward_success": 0.5} for t, f in
                      ((0, 0.3), (50, 0.4 + 0.1 * seed), (100, 0.95), (600, final[m, seed]))]  # fmt: skip
             (run / "loop_state.json").write_text(json.dumps(
-                {"trial": 600, "evals": evals, "history": [], "scheduled_resets": 7, "unscheduled_resets": 3 * seed}))
+                {"trial": 600, "evals": evals, "history": histories[seed] if m == "td_sampled" else [],
+                 "scheduled_resets": 7, "unscheduled_resets": 3 * seed}))
             (run / "finetune_config.json").write_text(json.dumps({"eval_episodes": 50, "warmup_trajectories": 50}))
             mark_done(tmp_path, job, 60.0, job.argv)
         elif job.stage == "prior_skills":
@@ -379,3 +386,7 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith(f"| {td} | {cem} |"))
     assert row == (f"| {td} | {cem} | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
                    "n=2 | 0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row
+    # where the trials went: forward 3 trials, 1/3 and 0/3 successful; retries 2 of 5 trials, 1/2 and 0/2 successful
+    assert (f"| {td} | cube_on_plate | 2 | 3 ± 0 | 0.17 ± 0.17 | 2 ± 0 | 0.00 ± 0.00 | 0.40 ± 0.00 | 0.25 ± 0.25 |"
+            in text), text
+    assert f"| {cem} | cube_on_plate | 2 |" not in text  # no history, no row

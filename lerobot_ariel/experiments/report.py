@@ -125,6 +125,7 @@ def write_report(exp: ExperimentSpec, jobs: list[Job], root: Path, scale: str) -
         lines += _online_table(exp, runs, skills)
         lines += _differences(exp, runs, skills)
         lines += _ingredients(exp, runs)
+        lines += _trials_table(exp, runs)
         lines += _causes(exp, runs)
     plots = plot_experiment(exp, runs, out)
     lines += ["", *[f"![{p.stem}]({p.name})" for p in plots]]
@@ -300,6 +301,53 @@ def _ingredients(exp: ExperimentSpec, runs: dict) -> list[str]:
         lines.append(f"| {item['adds']} | {exp.methods[item['with']].label} | {exp.methods[without].label} | "
                      + " | ".join(cells) + " |")  # fmt: skip
     return lines
+
+
+def trial_shares(history: list[dict]) -> dict[str, float]:
+    """Where one run's training trials went: trials per direction and the share of them that succeeded, and the
+    share of all trials that retried a direction in the scene its last trial had failed in, with the share of
+    those retries that succeeded. A loop whose trials are mostly failing retries learns from little else: the
+    evaluation's fresh layouts do not show it (RESULTS.md, "Issue 24, twelfth session")."""
+    from ..practice import is_retry  # the loop's own definition, which --explore_after_failures counts by
+
+    out: dict[str, float] = {}
+    for d in ("forward", "backward"):
+        rows = [h for h in history if h["direction"] == d]
+        out[f"{d}_trials"] = float(len(rows))
+        out[f"{d}_success"] = float(np.mean([h["success"] for h in rows])) if rows else np.nan
+    retries = [row for prev, row in zip([None, *history], history, strict=False) if is_retry(prev, row)]
+    out["retry_share"] = len(retries) / len(history) if history else np.nan
+    out["retry_success"] = float(np.mean([h["success"] for h in retries])) if retries else np.nan
+    return out
+
+
+def _trials_table(exp: ExperimentSpec, runs: dict) -> list[str]:
+    keys = ["forward_trials", "forward_success", "backward_trials", "backward_success", "retry_share",
+            "retry_success"]  # fmt: skip
+    rows = []
+    for m in exp.methods.values():
+        for t in exp.targets:
+            shares = [trial_shares(r["history"]) for r in runs.get((m.name, t), {}).values()
+                      if r["done"] and r["history"]]  # fmt: skip
+            if shares:
+                cells = [fmt([s[k] for s in shares if np.isfinite(s[k])], 0 if k.endswith("trials") else 2)
+                         for k in keys]  # fmt: skip
+                rows.append(f"| {m.label} | {t} | {len(shares)} | " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    return [
+        "",
+        "Where the training trials went (finished runs, mean ± standard error over seeds): trials per direction and "
+        "the share of them that succeeded in training, from the states the loop itself left (the evaluation starts "
+        "from fresh layouts instead); retries are trials in the scene their direction's last trial failed in, with "
+        "no person's reset between (`lerobot_ariel.practice.is_retry`: with the mean action they repeat the motion "
+        "that failed).",
+        "",
+        "| method | target | runs | forward trials | forward success in training | backward trials | "
+        "backward success in training | retries, share of all trials | retries' success |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        *rows,
+    ]
 
 
 def _final_of(runs: dict, method: str, target: str, seed: int, key: str):
