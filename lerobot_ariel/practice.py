@@ -89,6 +89,26 @@ def failures_in_a_row(history: list[dict[str, Any]]) -> int:
     return n
 
 
+def first_tries_and_retries(history: list[dict[str, Any]], start: int = 0) -> dict[str, dict[str, dict[str, int]]]:
+    """Training trials of history rows from trial ``start`` on, per direction, split by what they start from: a
+    first try (the trial before it succeeded, or a person reset the scene) or a retry (:func:`is_retry`), each as
+    ``{"trials": n, "successes": k}``.
+
+    Retries that rarely succeed and fill most trials mean the loop is stuck until the next reset, and the controller
+    that is evaluated gets few trials of its own (RESULTS.md, "Issue 24, twelfth session")."""
+    out = {}
+    for d in DIRECTIONS:
+        cell = {"first": [0, 0], "retry": [0, 0]}  # [trials, successes]
+        for prev, row in zip([None, *history], history, strict=False):
+            if row["trial"] < start or row["direction"] != d:
+                continue
+            kind = "retry" if is_retry(prev, row) else "first"
+            cell[kind][0] += 1
+            cell[kind][1] += int(row["success"])
+        out[d] = {k: {"trials": n, "successes": w} for k, (n, w) in cell.items()}
+    return out
+
+
 def rollout(
     world: TrialEnv, act: Action, obs: dict[str, Any], steps: int, keys: list[str], next_keys: tuple[str, ...] = ()
 ) -> tuple[dict[str, np.ndarray], dict[str, Any], bool]:

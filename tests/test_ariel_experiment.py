@@ -347,10 +347,11 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     final = {("cem_alone", 0): 0.5, ("cem_alone", 1): 0.6, ("td_sampled", 0): 0.7, ("td_sampled", 1): 0.9}
     # td_sampled's training trials: a first try after a person's reset, two retries (seed 0's last one succeeds), a
     # first backward try after that success (seed 1: after a person's reset) and one after an unscheduled reset
-    trial = lambda d, ok, reset="": {"direction": d, "success": ok, "external_reset": reset}  # noqa: E731
-    histories = {seed: [trial("forward", False, "scheduled"), trial("forward", False), trial("forward", seed == 0),
-                        trial("backward", False, "" if seed == 0 else "scheduled"),
-                        trial("backward", False, "unscheduled")] for seed in (0, 1)}
+    rows = {seed: [("forward", False, "scheduled"), ("forward", False, ""), ("forward", seed == 0, ""),
+                   ("backward", False, "" if seed == 0 else "scheduled"), ("backward", False, "unscheduled")]
+            for seed in (0, 1)}  # fmt: skip
+    histories = {seed: [{"trial": i, "direction": d, "success": ok, "external_reset": reset}
+                        for i, (d, ok, reset) in enumerate(r)] for seed, r in rows.items()}  # fmt: skip
     for job in jobs:
         if job.stage == "finetune":
             run = Path(job.info["run"])
@@ -386,7 +387,8 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith(f"| {td} | {cem} |"))
     assert row == (f"| {td} | {cem} | 0.25 ± 0.05 (± 0.06), n=2 | 0.25 ± 0.05 (± 0.06), "
                    "n=2 | 0.20 ± 0.05 (± 0.06), n=2 | 0.20 ± 0.05 (± 0.06), n=2 |"), row
-    # where the trials went: forward 3 trials, 1/3 and 0/3 successful; retries 2 of 5 trials, 1/2 and 0/2 successful
-    assert (f"| {td} | cube_on_plate | 2 | 3 ± 0 | 0.17 ± 0.17 | 2 ± 0 | 0.00 ± 0.00 | 0.40 ± 0.00 | 0.25 ± 0.25 |"
-            in text), text
+    # where the trials went: forward 3 trials, the first try failed, the retries 1/2 (seed 0) and 0/2 successful;
+    # backward 2 first tries, both failed, no retry; retries 2 of 5 trials
+    assert (f"| {td} | cube_on_plate | 2 | 3 ± 0 | 0.00 ± 0.00 | 0.25 ± 0.25 | 2 ± 0 | 0.00 ± 0.00 | - | "
+            "0.40 ± 0.00 |" in text), text
     assert f"| {cem} | cube_on_plate | 2 |" not in text  # no history, no row

@@ -2,7 +2,6 @@
 folders, the session's tiny prior data and 2-step policy), checking that its tables print. The figures
 themselves mean nothing at this size; the full-size runs are in benchmarks/RESULTS.md."""
 
-import importlib.util
 import json
 import re
 from pathlib import Path
@@ -116,19 +115,18 @@ def test_update_diagnosis_compares_with_cem_alone_and_reads_every_checkpoint(off
 
 
 def test_first_tries_and_retries_split_trials_by_what_they_start_from():
-    spec = importlib.util.spec_from_file_location("update_diagnosis", EXPERIMENTS / "update_diagnosis.py")
-    diagnosis = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(diagnosis)
+    from lerobot_ariel.practice import first_tries_and_retries
+
     f, b = "forward", "backward"
     rows = [(f, False, "scheduled"), (f, False, ""), (f, True, ""), (b, False, ""), (b, False, "unscheduled"),
             (b, True, ""), (f, True, ""), (b, False, "scheduled"), (b, False, "")]  # fmt: skip
     history = [{"trial": i, "direction": d, "success": s, "external_reset": r} for i, (d, s, r) in enumerate(rows)]
-    got = diagnosis.first_tries_and_retries(history)
+    got = first_tries_and_retries(history)
     # forward: trial 0 (a reset) and 6 (after a success) are first tries, 1 and 2 retries (2 succeeds);
     # backward: 3 (after a success), 4 (a reset) and 7 (a reset) first, 5 (succeeds) and 8 retries
     assert got == {"forward": {"first": {"trials": 2, "successes": 1}, "retry": {"trials": 2, "successes": 1}},
                    "backward": {"first": {"trials": 3, "successes": 0}, "retry": {"trials": 2, "successes": 1}}}
-    after_warmup = diagnosis.first_tries_and_retries(history, start=5)
+    after_warmup = first_tries_and_retries(history, start=5)
     assert after_warmup["forward"] == {"first": {"trials": 1, "successes": 1}, "retry": {"trials": 0, "successes": 0}}
     assert after_warmup["backward"] == {"first": {"trials": 1, "successes": 0}, "retry": {"trials": 2, "successes": 1}}
 

@@ -200,33 +200,13 @@ def evals_table(runs: dict[str, dict]) -> list[str]:
     return lines
 
 
-def first_tries_and_retries(history: list[dict], start: int = 0) -> dict:
-    """Training trials from ``start`` on, per direction, split by what they start from: a first try (the trial
-    before it succeeded, or a person reset the scene) or a retry (the trial before it failed in the same scene).
-
-    With the mean action a retry repeats the motion that just failed unless the scene moved, so retries that
-    rarely succeed and fill most trials mean the loop is stuck until the next reset: the controller that is
-    evaluated then gets few trials of its own (RESULTS.md, "Issue 24, twelfth session")."""
-    from lerobot_ariel.practice import is_retry
-
-    out = {}
-    for d in ("forward", "backward"):
-        cell = {"first": [0, 0], "retry": [0, 0]}  # [trials, successes]
-        for prev, row in zip([None, *history], history, strict=False):
-            if row["trial"] < start or row["direction"] != d:
-                continue
-            kind = "retry" if is_retry(prev, row) else "first"
-            cell[kind][0] += 1
-            cell[kind][1] += int(row["success"])
-        out[d] = {k: {"trials": n, "successes": w} for k, (n, w) in cell.items()}
-    return out
-
-
 def retries_table(runs: dict[str, dict]) -> list[str]:
     lines = ["", "Training trials after the warm-up: first tries (after a success or a person's reset) and retries "
              "(after a failure, same scene): trials, successes, success rate",
              "", "| run | direction | first tries | retries | these retries' share of all trials |",
              "|---|---|---|---|---:|"]  # fmt: skip
+    from lerobot_ariel.practice import first_tries_and_retries
+
     for name, st in runs.items():
         total = sum(1 for r in st["history"] if r["trial"] >= (st.get("_warmup") or 0))
         for d, cell in first_tries_and_retries(st["history"], st.get("_warmup") or 0).items():

@@ -304,26 +304,26 @@ def _ingredients(exp: ExperimentSpec, runs: dict) -> list[str]:
 
 
 def trial_shares(history: list[dict]) -> dict[str, float]:
-    """Where one run's training trials went: trials per direction and the share of them that succeeded, and the
-    share of all trials that retried a direction in the scene its last trial had failed in, with the share of
-    those retries that succeeded. A loop whose trials are mostly failing retries learns from little else: the
-    evaluation's fresh layouts do not show it (RESULTS.md, "Issue 24, twelfth session")."""
-    from ..practice import is_retry  # the loop's own definition, which --explore_after_failures counts by
+    """Where one run's training trials went: trials per direction, the success of its first tries and of its
+    retries (``practice.first_tries_and_retries``), and the share of all trials that were retries. A loop whose
+    trials are mostly failing retries learns from little else, and the evaluation's fresh layouts do not show it
+    (RESULTS.md, "Issue 24, twelfth session")."""
+    from ..practice import first_tries_and_retries  # the loop's own definition, which --explore_after_failures uses
 
     out: dict[str, float] = {}
-    for d in ("forward", "backward"):
-        rows = [h for h in history if h["direction"] == d]
-        out[f"{d}_trials"] = float(len(rows))
-        out[f"{d}_success"] = float(np.mean([h["success"] for h in rows])) if rows else np.nan
-    retries = [row for prev, row in zip([None, *history], history, strict=False) if is_retry(prev, row)]
-    out["retry_share"] = len(retries) / len(history) if history else np.nan
-    out["retry_success"] = float(np.mean([h["success"] for h in retries])) if retries else np.nan
+    retries = 0
+    for d, cell in first_tries_and_retries(history).items():
+        out[f"{d}_trials"] = float(cell["first"]["trials"] + cell["retry"]["trials"])
+        for kind in ("first", "retry"):
+            n = cell[kind]["trials"]
+            out[f"{d}_{kind}_success"] = cell[kind]["successes"] / n if n else np.nan
+        retries += cell["retry"]["trials"]
+    out["retry_share"] = retries / len(history) if history else np.nan
     return out
 
 
 def _trials_table(exp: ExperimentSpec, runs: dict) -> list[str]:
-    keys = ["forward_trials", "forward_success", "backward_trials", "backward_success", "retry_share",
-            "retry_success"]  # fmt: skip
+    keys = [f"{d}_{k}" for d in ("forward", "backward") for k in ("trials", "first_success", "retry_success")]
     rows = []
     for m in exp.methods.values():
         for t in exp.targets:
@@ -331,21 +331,21 @@ def _trials_table(exp: ExperimentSpec, runs: dict) -> list[str]:
                       if r["done"] and r["history"]]  # fmt: skip
             if shares:
                 cells = [fmt([s[k] for s in shares if np.isfinite(s[k])], 0 if k.endswith("trials") else 2)
-                         for k in keys]  # fmt: skip
+                         for k in [*keys, "retry_share"]]  # fmt: skip
                 rows.append(f"| {m.label} | {t} | {len(shares)} | " + " | ".join(cells) + " |")
     if not rows:
         return []
     return [
         "",
-        "Where the training trials went (finished runs, mean ± standard error over seeds): trials per direction and "
-        "the share of them that succeeded in training, from the states the loop itself left (the evaluation starts "
-        "from fresh layouts instead); retries are trials in the scene their direction's last trial failed in, with "
-        "no person's reset between (`lerobot_ariel.practice.is_retry`: with the mean action they repeat the motion "
-        "that failed).",
+        "Where the training trials went (finished runs, mean ± standard error over seeds): trials per direction, "
+        "split by what they start from. A first try follows a success or a person's reset, as the evaluation's "
+        "fresh layouts do; a retry follows a failure of its direction in the same scene "
+        "(`lerobot_ariel.practice.is_retry`; with the mean action it repeats the motion that failed).",
         "",
-        "| method | target | runs | forward trials | forward success in training | backward trials | "
-        "backward success in training | retries, share of all trials | retries' success |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| method | target | runs | forward trials | forward first tries' success | forward retries' success | "
+        "backward trials | backward first tries' success | backward retries' success | retries' share of all "
+        "trials |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         *rows,
     ]
 
