@@ -337,7 +337,8 @@ def _trials_table(exp: ExperimentSpec, runs: dict) -> list[str]:
         return []
     return [
         "",
-        "Where the training trials went (finished runs, mean ± standard error over seeds): trials per direction, "
+        "Where the training trials went (finished runs, every trial, the warm-up's included; mean ± standard error "
+        "over seeds): trials per direction, "
         "split by what they start from. A first try follows a success or a person's reset, as the evaluation's "
         "fresh layouts do; a retry follows a failure of its direction in the same scene "
         "(`lerobot_ariel.practice.is_retry`; with the mean action it repeats the motion that failed).",
