@@ -329,6 +329,30 @@ def test_a_partial_sweeps_plots_say_what_is_missing_without_a_warning(tmp_path):
     assert all(p.stat().st_size > 5000 for p in paths)
 
 
+def test_the_plots_give_each_method_one_colour_and_one_label_and_the_tables_runs():
+    """One legend entry per method with its run count per target (it had one per count, so a method with 3 runs on
+    one target and 1 on another was listed twice), one colour whatever targets lack its runs, and the finished runs
+    the table counts (an unfinished run drew its partial curve beside them)."""
+    from lerobot_ariel.experiments.plan import load_experiment
+    from lerobot_ariel.experiments.report import plot_series
+
+    exp = load_experiment("online_updates")
+    exp.targets = ["cube_on_plate", "duck_in_pot"]
+    exp.methods = {k: exp.methods[k] for k in ("cem_alone", "td_mean", "td_retry")}
+    evals = [{"trial": 0, "forward_success": 0.3}, {"trial": 600, "forward_success": 0.8}]
+    run = lambda done, n=2: {"done": done, "evals": evals[:n]}  # noqa: E731
+    runs = {("td_mean", "duck_in_pot"): {0: run(True)},
+            ("td_retry", "cube_on_plate"): {0: run(True), 1: run(True), 2: run(False, 1)},
+            ("td_retry", "duck_in_pot"): {0: run(False, 1)}}  # fmt: skip
+    curves, colours, labels = plot_series(exp, runs)
+    assert [len(curves["td_retry", t]) for t in exp.targets] == [2, 1]  # finished only; unfinished while no other
+    assert all(r["done"] for r in curves["td_retry", "cube_on_plate"])
+    assert curves["cem_alone", "cube_on_plate"] == [] and curves["td_mean", "cube_on_plate"] == []
+    assert labels["td_retry"] == f"{exp.methods['td_retry'].label} (n = 2 / 1)"
+    assert labels["td_mean"].endswith("(n = 0 / 1)")
+    assert colours == {"cem_alone": "C0", "td_mean": "C1", "td_retry": "C2"}  # by the method, not by the target
+
+
 def test_the_online_report_computes_its_comparisons(tmp_path):
     """online_updates' report from hand-made run folders: the warm-up column, the binomial standard error beside
     the one over seeds, the best prior skill row and the differences paired by seed, all against hand-computed

@@ -396,6 +396,21 @@ def _generalization_table(exp: ExperimentSpec, jobs: list[Job]) -> list[str]:
     return lines
 
 
+def plot_series(exp: ExperimentSpec, runs: dict) -> tuple[dict, dict, dict]:
+    """What the plots draw: per (method, target) the runs behind its curve (the table's finished runs; a
+    target's unfinished ones only while none has finished there), one colour per method and one legend label per
+    method with its run count per target. A method keeps its colour on a target where another has no runs."""
+    curves = {}
+    for m in exp.methods.values():
+        for t in exp.targets:
+            rs = [r for r in runs.get((m.name, t), {}).values() if r["evals"]]
+            curves[m.name, t] = [r for r in rs if r.get("done")] or rs
+    colours = {m.name: f"C{i % 10}" for i, m in enumerate(exp.methods.values())}
+    labels = {m.name: f"{m.label} (n = {' / '.join(str(len(curves[m.name, t])) for t in exp.targets)})"
+              for m in exp.methods.values()}  # fmt: skip
+    return curves, colours, labels
+
+
 def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
     import matplotlib
 
@@ -405,13 +420,14 @@ def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
     if exp.kind == "generalization" or not runs:
         return []
     key = "backward_success" if exp.kind == "backward" else "forward_success"
+    curves, colours, labels = plot_series(exp, runs)
     paths = []
     for x_key, xlabel in (("trial", "online trials"), ("interventions", "external resets (scheduled + unscheduled)")):
         height = 3.6 + 0.25 * len(exp.methods)
         fig, axes = plt.subplots(1, len(exp.targets), figsize=(5 * len(exp.targets), height), squeeze=False)
         for ax, t in zip(axes[0], exp.targets, strict=True):
             for m in exp.methods.values():
-                rs = [r for r in runs.get((m.name, t), {}).values() if r["evals"]]
+                rs = curves[m.name, t]
                 if not rs:
                     continue
                 n = min(len(r["evals"]) for r in rs)
@@ -419,17 +435,17 @@ def plot_experiment(exp: ExperimentSpec, runs: dict, out: Path) -> list[Path]:
                 ys = np.array([[r["evals"][i].get(key, np.nan) for i in range(n)] for r in rs], float)
                 x, y = xs.mean(0), ys.mean(0)
                 se = ys.std(0, ddof=1) / np.sqrt(len(rs)) if len(rs) > 1 else np.zeros_like(y)
-                ax.plot(x, y, "o-", label=f"{m.label} (n={len(rs)})")
-                ax.fill_between(x, y - se, y + se, alpha=0.2)
+                ax.plot(x, y, "o-", color=colours[m.name], label=labels[m.name])
+                ax.fill_between(x, y - se, y + se, color=colours[m.name], alpha=0.2)
             ax.set(title=t, xlabel=xlabel, ylabel=key.replace("_", " "), ylim=(-0.05, 1.05))
             ax.grid(alpha=0.3)
             if not ax.get_legend_handles_labels()[0]:  # the sweep has not evaluated this target yet
                 ax.text(0.5, 0.5, "no evaluation yet", ha="center", va="center", transform=ax.transAxes)
         # one legend for all targets, below them: long method labels would cover the curves inside an axis
-        labels = {lab: h for ax in axes[0] for h, lab in zip(*ax.get_legend_handles_labels(), strict=True)}
-        rows = -(-len(labels) // 2) if labels else 0
-        if labels:
-            fig.legend(labels.values(), labels.keys(), loc="lower center", ncol=2, fontsize=8, frameon=False)
+        handles = {lab: h for ax in axes[0] for h, lab in zip(*ax.get_legend_handles_labels(), strict=True)}
+        rows = -(-len(handles) // 2) if handles else 0
+        if handles:
+            fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=2, fontsize=8, frameon=False)
         fig.suptitle(exp.title)
         fig.tight_layout(rect=(0, 0.06 * rows, 1, 1))
         path = out / f"{exp.name}_{'trials' if x_key == 'trial' else 'interventions'}.png"
