@@ -189,13 +189,14 @@ def _start(args):
                             preexec_fn=_as_a_terminal_starts_it)  # fmt: skip
 
 
-@pytest.mark.parametrize("when", ["collect", "train", "finetune"])
+@pytest.mark.parametrize("when", ["collect", "train", "finetune", "sigterm"])
 def test_a_killed_sweep_resumes_and_finishes_every_job_once(sweep, tmp_path, when):
     """Killed while ariel-collect writes, while lerobot-train runs (from its output folder's first file to
-    its checkpoint), or Ctrl-C while ariel-finetune writes trials (a SIGKILL there is kill_harness.py's): the same
-    command finishes every job once. The stages before the one killed are the module sweep's."""
+    its checkpoint), or Ctrl-C / SIGTERM while ariel-finetune writes trials (a SIGKILL there is kill_harness.py's):
+    the same command finishes every job once. The stages before the one killed are the module sweep's."""
     root = tmp_path / "out"
-    _seed(root, sweep[0], *{"collect": (), "train": ("data",), "finetune": ("data", "offline")}[when])
+    in_finetune = when in ("finetune", "sigterm")
+    _seed(root, sweep[0], *(("data", "offline") if in_finetune else {"collect": (), "train": ("data",)}[when]))
     args = ["--experiment=limited_resets", *TOY, "--methods=[ariel]", f"--output_dir={root}"]
     proc, deadline = _start(args), time.time() + 600
     while time.time() < deadline and proc.poll() is None:
@@ -203,16 +204,19 @@ def test_a_killed_sweep_resumes_and_finishes_every_job_once(sweep, tmp_path, whe
             break
         if when == "train" and any(p.is_dir() and any(p.iterdir()) for p in root.glob("offline/*")):
             break
-        if when == "finetune" and any((p / "online_data").exists() for p in root.glob("runs/*")):
+        if in_finetune and any((p / "online_data").exists() for p in root.glob("runs/*")):
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-    # the sweep itself; with SIGKILL its running job dies with it, Ctrl-C stops that job as its own Ctrl-C does
-    os.kill(proc.pid, signal.SIGINT if when == "finetune" else signal.SIGKILL)
+    # the sweep itself; with SIGKILL its running job dies with it, Ctrl-C stops that job as its own Ctrl-C does,
+    # and so does SIGTERM (a scheduler's time limit), which Python's default would end without a word
+    os.kill(proc.pid, {"finetune": signal.SIGINT, "sigterm": signal.SIGTERM}.get(when, signal.SIGKILL))
     rc, err = proc.wait(), proc.stderr.read().decode()
     proc.stderr.close()
-    if when == "finetune":
-        assert rc == 130 and "Traceback" not in err and "interrupted" in err.splitlines()[-1], err[-2000:]
+    if in_finetune:
+        said = "interrupted" if when == "finetune" else "stopped by SIGTERM"
+        assert rc == (130 if when == "finetune" else 143), err[-2000:]
+        assert "Traceback" not in err and said in err.splitlines()[-1], err[-2000:]
     if when == "train":  # the kill landed inside the training, not after it
         assert not list(root.glob("jobs/offline__*.json")), list(root.glob("jobs/*"))
     res = run_cli("ariel-experiment", *args, timeout=900)

@@ -15,6 +15,8 @@ machine or another with the folder, and the sweep goes on where it stopped. The 
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -108,12 +110,15 @@ def experiment_command(cfg: ExperimentConfig) -> int:
         return 0
     result = None
     if not cfg.report_only:
+        got = _Got()
         try:
-            result = _run(cfg, jobs, root, done)
+            with _sigterm_as_ctrl_c(got):
+                result = _run(cfg, jobs, root, done)
         except KeyboardInterrupt:  # run_local has stopped its jobs already; each resumes from its folder
             what = "the submitted jobs go on" if cfg.engine == "submitit" else "the running jobs were stopped"
-            print(f"\n{PROG}: interrupted; {what}: run the same command again to go on", file=sys.stderr)
-            return 130
+            how = "stopped by SIGTERM" if got.sigterm else "interrupted"
+            print(f"\n{PROG}: {how}; {what}: run the same command again to go on", file=sys.stderr)
+            return 143 if got.sigterm else 130
     for spec in specs:
         print(f"report: {write_report(spec, plans[spec.name], root, cfg.scale)}")
     if result is None:
@@ -127,6 +132,27 @@ def experiment_command(cfg: ExperimentConfig) -> int:
         print(f"{PROG}: stopped at the time budget ({cfg.max_hours} h){what}; run the same command again to go on")
         return 3
     return 1 if result.failed else 0
+
+
+class _Got:
+    sigterm = False
+
+
+@contextlib.contextmanager
+def _sigterm_as_ctrl_c(got: _Got):
+    """A SIGTERM (``kill``, a scheduler's time limit) stops the sweep as Ctrl-C does: its jobs are interrupted
+    (ariel-finetune saves its trials) and it says how to go on. Python's default for SIGTERM ends the driver at
+    once, without a word, and its jobs are SIGKILLed with it."""
+
+    def handler(signum, frame):
+        got.sigterm = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _run(cfg: ExperimentConfig, jobs, root: Path, done: int):
