@@ -62,6 +62,7 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
             "ARIEL: Q advantage, mean actions (the quickstart until 2026-12-20)",
             "ARIEL: TD advantage, sampled warm-up, then mean actions", "CEM alone, sampled warm-up, then mean actions",
             "ARIEL: TD advantage, mean actions, sampled retries", "CEM alone, mean actions, sampled retries",
+            "CEM alone, mean actions, RLPD's offline critics", "CEM alone, mean actions, Cal-QL's offline critic",
         ],
         "robot_configuration": [
             "camera + arm state, end-of-trial labels, widowx_sim (ARIEL)",
@@ -113,10 +114,15 @@ def test_all_experiments_run_at_toy_scale_and_report_every_method(sweep):
         assert (config["policy"]["advantage"], config["explore"]) == (advantage, explore), method
     assert (configs["rlpd_duck_in_box_seed0"]["policy"]["advantage"], configs["rlpd_duck_in_box_seed0"]["explore"]) \
         == ("td", False)  # the default's, under the RLPD critics
-    # rlpd_cpu's training is rlpd's (the same flags), trained once
-    assert configs["rlpd_cpu_duck_in_box_seed0"]["policy"]["pretrained_path"] == \
-        configs["rlpd_duck_in_box_seed0"]["policy"]["pretrained_path"]  # fmt: skip
-    assert not list(root.glob("offline/prior_rlpd_cpu-*"))
+    # rlpd_cpu's training is rlpd's (the same flags), trained once, and so is their CEM alone's; Cal-QL's the same
+    start = lambda m: configs[f"{m}_duck_in_box_seed0"]["policy"]["pretrained_path"]  # noqa: E731
+    assert start("rlpd_cpu") == start("rlpd") == start("cem_alone_rlpd") and start("cem_alone_calql") == start("calql")
+    assert configs["cem_alone_rlpd_duck_in_box_seed0"]["updates_per_trajectory"] == 0
+    assert not list(root.glob("offline/prior_rlpd_cpu-*")) and not list(root.glob("offline/prior_cem_alone_*"))
+    # and the report sets each beside its own CEM alone
+    pairs = updates.split("paired by seed")[1]
+    assert "| RLPD critics, 10 updates per trial | CEM alone, mean actions, RLPD's offline critics | " in pairs
+    assert "| Cal-QL critics | CEM alone, mean actions, Cal-QL's offline critic | " in pairs
     for name, field, value in (("rlpd", "num_critics", 10), ("calql", "calql_alpha", 1.0)):
         policy = Path(configs[f"{name}_duck_in_box_seed0"]["policy"]["pretrained_path"])
         assert f"offline/prior_{name}-" in str(policy)
@@ -264,6 +270,8 @@ def test_bad_input_is_one_line(tmp_path):
          "method 'm': train: 'biggest' is no section of scale 'cpu'"),
         ("targets: [duck_in_box]\nmethods: {m: {policy: prior, baseline: cem}}",
          "method 'm': baseline 'cem' is not a method of it"),
+        ("targets: [duck_in_box]\nmethods: {c: {policy: prior}, m: {policy: prior, baseline: c, train: {x: 1}}}",
+         "method 'm': baseline 'c' starts from another offline policy; give it the same policy, data and train"),
         ("targets: [duck_in_box]\nbest_prior_skill: maybe\nmethods: {m: {policy: prior}}",
          "best_prior_skill is true or false"),
     ]  # fmt: skip

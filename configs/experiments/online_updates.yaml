@@ -54,7 +54,7 @@ methods:
   rlpd:
     label: RLPD critics, UTD 4
     policy: prior
-    baseline: cem_alone_mean
+    baseline: cem_alone_rlpd
     train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
             policy.advantage_reduce: mean}
     finetune: {prior_fraction: 0.5, updates_per_trajectory: 160}
@@ -62,16 +62,28 @@ methods:
   rlpd_cpu:
     label: RLPD critics, 10 updates per trial
     policy: prior
-    baseline: cem_alone_mean
+    baseline: cem_alone_rlpd
     train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
             policy.advantage_reduce: mean}
     finetune: {prior_fraction: 0.5, updates_per_trajectory: 10}
+  # Added 2026-12-24 (session 19): the CEM alone of the RLPD rows, from their own offline policy (the same train
+  # flags, so the same training, trained once). Their rows had been set beside CEM alone on the shared policy,
+  # which starts elsewhere (trial 0 on cube_on_plate: 0.36-0.48 against 0.14-0.32), so "what the updates add"
+  # held what the offline training changed too.
+  cem_alone_rlpd:
+    label: "CEM alone, mean actions, RLPD's offline critics"
+    policy: prior
+    train: {policy.num_critics: 10, policy.critic_layer_norm: true, policy.target_subset: 2,
+            policy.advantage_reduce: mean}
+    finetune: {updates_per_trajectory: 0, explore: false}
   # the offline critic calibrated by Cal-QL, kept calibrated online, over the default
   calql:
     label: Cal-QL critics
     policy: prior
-    baseline: cem_alone_mean
+    baseline: cem_alone_calql
     train: {policy.calql_alpha: 1.0}
+  cem_alone_calql: {label: "CEM alone, mean actions, Cal-QL's offline critic", policy: prior,
+                    train: {policy.calql_alpha: 1.0}, finetune: {updates_per_trajectory: 0, explore: false}}
   # what the diagnosis pointed to (added 2026-12-19 after the tuning pilots on lego_in_pot and duck_in_box,
   # before any run on the targets above): the actor's advantage r + gamma V(s') - V(s), here with sampled actions
   td_sampled:

@@ -149,6 +149,14 @@ def load_experiment(name_or_path: str, registry_file: str | Path | None = None) 
     for name, m in methods.items():
         if m.baseline and m.baseline not in methods:
             raise ExperimentError(f"{where}: method {name!r}: baseline {m.baseline!r} is not a method of it")
+        b = methods.get(m.baseline)
+        if b is not None and (b.policy, b.data, b.train) != (m.policy, m.data, m.train):
+            # what the updates add is the method minus its CEM alone: from another offline policy the difference
+            # holds what the offline training changed too (a method's own train flags start it elsewhere)
+            raise ExperimentError(
+                f"{where}: method {name!r}: baseline {m.baseline!r} starts from another offline policy; give it "
+                f"the same policy, data and train as {name!r} (train: {m.train or {}})"
+            )
     if not methods:
         raise ExperimentError(f"{where}: no methods")
     objects = list(data.get("objects") or [])
