@@ -428,3 +428,22 @@ def test_the_online_report_computes_its_comparisons(tmp_path):
     assert (f"| {td} | cube_on_plate | 2 | 3 ± 0 | 0.00 ± 0.00 | 0.25 ± 0.25 | 2 ± 0 | 0.00 ± 0.00 | - | "
             "0.40 ± 0.00 |" in text), text
     assert f"| {cem} | cube_on_plate | 2 |" not in text  # no history, no row
+    # the causes: a counter above the flagged rows is the scene set up again on a resume (seed 1: 3 against 1)
+    assert f"- {cem}: 3 x the scene set up again when a stopped run resumed" in text, text
+    assert (f"- {td}: 2 x the object unknown (a replayed trial) after a backward trial; 2 x the scene set up again "
+            "when a stopped run resumed") in text, text
+
+
+def test_unscheduled_causes_count_the_resumes_reset():
+    """A resumed run's counter holds the scene a person set up again, which no trial's row records: the causes add
+    up to the counter, and the rows' causes keep the direction of the trial that broke the scene."""
+    from lerobot_ariel.experiments.report import RESUMED, unscheduled_causes
+
+    fell, away = "the duck fell off the table", "the duck is out of reach"
+    rows = [("forward", "scheduled", ""), ("backward", "", ""),
+            ("forward", "unscheduled", fell), ("forward", "unscheduled", away)]
+    history = [{"direction": d, "external_reset": reset, "reset_cause": cause} for d, reset, cause in rows]
+    assert unscheduled_causes(history) == {("fell off the table", "backward"): 1, ("is out of reach", "forward"): 1}
+    assert unscheduled_causes(history, 3) == {("fell off the table", "backward"): 1,
+                                              ("is out of reach", "forward"): 1, RESUMED: 1}  # fmt: skip
+    assert RESUMED not in unscheduled_causes(history, 2) and RESUMED not in unscheduled_causes(history, 0)

@@ -71,8 +71,14 @@ def load_run(root: Path, job: Job) -> dict | None:
     }
 
 
-def unscheduled_causes(history: list[dict]) -> Counter:
-    """Unscheduled resets by (what the scene showed, the direction of the trial that left it so)."""
+RESUMED = ("set up again when a stopped run resumed", None)
+
+
+def unscheduled_causes(history: list[dict], unscheduled: int | None = None) -> Counter:
+    """Unscheduled resets by (what the scene showed, the direction of the trial that left it so).
+
+    ``unscheduled`` is the run's counter. It also counts the scene a person sets up again when a stopped run
+    resumes, which no trial's row records, so the difference is counted as ``RESUMED``."""
     out = Counter()
     for prev, row in zip(history, history[1:], strict=False):
         if row.get("external_reset") == "unscheduled":
@@ -80,6 +86,8 @@ def unscheduled_causes(history: list[dict]) -> Counter:
             # "the duck fell off the table" -> "fell off the table" (registry names hold no spaces)
             what = cause.split(" ", 2)[2] if cause.startswith("the ") and cause.count(" ") >= 2 else cause
             out[(what, prev["direction"])] += 1
+    if unscheduled is not None and unscheduled > sum(out.values()):
+        out[RESUMED] = unscheduled - sum(out.values())
     return out
 
 
@@ -362,9 +370,10 @@ def _causes(exp: ExperimentSpec, runs: dict) -> list[str]:
         total = Counter()
         for t in exp.targets:
             for r in runs.get((m.name, t), {}).values():
-                total += unscheduled_causes(r["history"])
+                total += unscheduled_causes(r["history"], r["unscheduled"])
         if total:
-            parts = "; ".join(f"{n} x the object {what} after a {d} trial" for (what, d), n in total.most_common())
+            parts = "; ".join(f"{n} x the object {what} after a {d} trial" if d else f"{n} x the scene {what}"
+                              for (what, d), n in total.most_common())  # fmt: skip
             rows.append(f"- {m.label}: {parts}")
     if not rows:
         return []
