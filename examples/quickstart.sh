@@ -47,26 +47,16 @@ online() {  # the quickstart's online settings; extra flags go on
     --prior.root="$OUT/prior" --total_trials="$TRIALS" --external_reset_every=40 --warmup_trajectories=20 \
     --updates_per_trajectory=10 --eval_every=100 --eval_episodes="$EPISODES" "$@"
 }
-# On the second core, beside the run with updates: CEM alone (the same seed, so the same trials until the first
-# update and the same evaluation layouts), then the best prior skill, the offline policy with each prior task
-# vector held fixed in its own direction. CEM alone ends first (no updates), so the core would idle otherwise.
-(
-  export OMP_NUM_THREADS=1
-  online --output_dir="$OUT/finetune_cem_alone" --updates_per_trajectory=0 > "$OUT/cem_alone.log" 2>&1 || exit 1
-  .venv/bin/python benchmarks/learning/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" \
-    --task "$TARGET" --episodes "$EPISODES" --vectors own --seed 0 --json "$OUT/prior_skills.json" \
-    > "$OUT/prior_skills.log" 2>&1 || exit 2
-) &
-side_pid=$!
-trap 'pkill -P "$side_pid" 2>/dev/null; kill "$side_pid" 2>/dev/null || true' EXIT  # no side run outlives a failed main one
+# CEM alone (the same seed, so the same trials until the first update and the same evaluation layouts) on one core
+OMP_NUM_THREADS=1 online --output_dir="$OUT/finetune_cem_alone" --updates_per_trajectory=0 > "$OUT/cem_alone.log" 2>&1 &
+cem_pid=$!
+trap 'kill "$cem_pid" 2>/dev/null || true' EXIT  # the main run failing must not leave CEM alone running on
 online --output_dir="$OUT/finetune"
-side_rc=0
-wait "$side_pid" || side_rc=$?
-case $side_rc in
-  0) ;;
-  1) tail -n 20 "$OUT/cem_alone.log"; exit 1 ;;
-  *) tail -n 20 "$OUT/prior_skills.log"; exit 1 ;;
-esac
+wait "$cem_pid" || { tail -n 20 "$OUT/cem_alone.log"; exit 1; }
+echo "== the best prior skill: the offline policy with each prior task vector held fixed, in its own direction"
+.venv/bin/python benchmarks/learning/prior_skills_on_target.py --policy "$POLICY" --prior "$OUT/prior" --task "$TARGET" \
+  --episodes "$EPISODES" --vectors own --seed 0 --json "$OUT/prior_skills.json" > "$OUT/prior_skills.log" 2>&1 \
+  || { tail -n 20 "$OUT/prior_skills.log"; exit 1; }
 .venv/bin/python benchmarks/learning/compare_runs.py --run "$OUT/finetune" --cem_run "$OUT/finetune_cem_alone" \
   --prior_skills "$OUT/prior_skills.json"
 
